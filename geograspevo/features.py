@@ -16,13 +16,16 @@ from scipy.spatial import cKDTree
 from .geometry import ball_covariances, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "with_outline"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "with_outline", "outline_points"]
 
 log = logging.getLogger(__name__)
 
 _MAX_NORMAL_POINTS = 30_000  # full-resolution points used for normal estimation
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
+_MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
+_SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
+_SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +42,9 @@ class ObjectFeatures:
         Unit normals, oriented outwards (towards the camera for camera-frame clouds).
     curvature : (M,) float64
         Surface variation ``l0 / (l0 + l1 + l2)`` in [0, 1/3].
+    predicted : (M,) bool or None
+        After :func:`with_outline`: which points are mirror images on the unseen side
+        (hidden-side completion), not observed points. None: every point is observed.
     centroid, major_axis, up : (3,) float64
         Centroid of the voxels; unit major axis (PCA); unit table normal (towards the camera).
     view : str
@@ -58,6 +64,7 @@ class ObjectFeatures:
     upright: bool
     leaf: float
     tree: cKDTree
+    predicted: np.ndarray | None = None  # (M,) bool: True for points completed on the unseen side (not observed)
 
     @property
     def n_voxels(self) -> int:
@@ -72,6 +79,11 @@ class GraspFrame:
     direction the hand moves in (orthogonal to ``closing``), ``axis`` the object's axis the
     fingers spread along. ``initial`` holds the two initial points (A, B), ``initial_voxel``
     the voxel nearest each, ``width`` their distance along ``closing`` (m).
+
+    ``outline_mirror[i]`` is NaN when outline point ``i`` is the observed point
+    ``cloud[outline[i]]``; otherwise the outline point is that point's mirror image on the unseen
+    side, across the plane ``(p - centroid) . closing = outline_mirror[i]`` (see
+    :func:`_hidden_side`), and ``initial_predicted`` says whether an initial point is one.
     """
 
     axis: np.ndarray
@@ -84,6 +96,8 @@ class GraspFrame:
     name: str
     outline: np.ndarray = None  # (L,) indices into features.cloud of the outline points
     outline_side: np.ndarray = None  # (L,) 0 = side A, 1 = side B
+    outline_mirror: np.ndarray = None  # (L,) NaN for observed points, else the mirror plane's offset along closing
+    initial_predicted: tuple[bool, bool] = (False, False)  # initial point A/B is a completed (mirrored) point
 
 
 def _extent(points: np.ndarray, centroid: np.ndarray) -> float:
@@ -185,39 +199,196 @@ def object_features(
     )
 
 
-def _outline(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, depth: float) -> tuple[np.ndarray, np.ndarray]:
+def _slab_ids(values: np.ndarray, step: float) -> np.ndarray:
+    slab = np.floor(values / step).astype(np.int64)
+    return slab - slab.min()
+
+
+def _mirror_offsets(
+    rel: np.ndarray, up: np.ndarray, closing: np.ndarray, slab: np.ndarray, n_slabs: int, per_slab: bool, band: float
+) -> np.ndarray:
+    """Offset along ``closing`` of the vertical symmetry plane (normal ``closing``), per slab.
+
+    The top of an object on a table is seen from any viewpoint above it; for a section that is
+    symmetric about a vertical plane (a can or bottle lying or standing, a box, a bowl, a
+    banana's cross-section) the points within ``band`` of the top are symmetric about that plane
+    too, so the plane passes through the middle of their extent along ``closing``. ``per_slab``
+    (a lying object, slabs across its length): one plane per slab, slabs with fewer than three
+    top points take the median of the others; otherwise one plane for the whole object.
+    """
+    height = rel @ up
+    s = rel @ closing
+    if not per_slab:
+        top = height >= height.max() - band
+        return np.full(n_slabs, 0.5 * (s[top].min() + s[top].max()))
+    top_height = np.full(n_slabs, -np.inf)
+    np.maximum.at(top_height, slab, height)
+    top = height >= top_height[slab] - band
+    lo = np.full(n_slabs, np.inf)
+    hi = np.full(n_slabs, -np.inf)
+    np.minimum.at(lo, slab[top], s[top])
+    np.maximum.at(hi, slab[top], s[top])
+    count = np.bincount(slab[top], minlength=n_slabs)
+    valid = count >= 3
+    offsets = np.where(valid, 0.5 * (np.where(valid, lo, 0.0) + np.where(valid, hi, 0.0)), 0.0)
+    fallback = float(np.median(offsets[valid])) if valid.any() else 0.5 * (s[top].min() + s[top].max())
+    return np.where(valid, offsets, fallback)
+
+
+def _in_shadow(candidates: np.ndarray, cloud: np.ndarray, angle: float, tolerance: float) -> np.ndarray:
+    """Which candidate points (camera frame) the observed cloud hides from the camera at the origin.
+
+    A point on the unseen side must lie behind the observed surface along its line of sight: some
+    observed point within ``angle`` (rad) of its direction is nearer than it by ``tolerance``,
+    and none is farther by ``tolerance`` (that one would have been hidden by the candidate).
+    A point with no observed point in front of it would have been seen against the table or
+    the background, so it is not there.
+    """
+    if candidates.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    step = max(1, int(np.ceil(cloud.shape[0] / _MAX_SHADOW_POINTS)))
+    support = cloud[::step]
+    rng = np.linalg.norm(support, axis=1)
+    tree = cKDTree(support / rng[:, None])
+    q_rng = np.linalg.norm(candidates, axis=1)
+    k = min(_SHADOW_NEIGHBOURS, support.shape[0])
+    dist, idx = tree.query(candidates / q_rng[:, None], k=k, distance_upper_bound=angle)
+    dist, idx = dist.reshape(candidates.shape[0], k), idx.reshape(candidates.shape[0], k)
+    hit = np.isfinite(dist)
+    depth = np.where(hit, rng[np.minimum(idx, support.shape[0] - 1)], np.nan)
+    with np.errstate(invalid="ignore"):
+        in_front = np.any(hit & (depth < q_rng[:, None] - tolerance), axis=1)
+        behind = np.any(hit & (depth > q_rng[:, None] + tolerance), axis=1)
+    return in_front & ~behind
+
+
+def _hidden_side(
+    features: ObjectFeatures,
+    rel: np.ndarray,
+    closing: np.ndarray,
+    slab: np.ndarray,
+    best: np.ndarray,
+    near_members: np.ndarray,
+    depth: float,
+    params: ObjectParams,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Hidden-side completion: mirror the seen side's outline onto the unseen side.
+
+    One view shows the side of an object that faces the camera and only the upper part of the
+    side that faces away, so the extreme seen on the far side lies near the top edge, where a
+    closing fingertip slips. Following Bohg et al. (ICRA 2011, "Mind the gap"), the far side is
+    completed by symmetry: in each slab the near side's outline points are mirrored across the
+    vertical symmetry plane (:func:`_mirror_offsets`) and used where the mirror reaches more
+    than ``depth`` beyond what is seen, and only where the observed surface hides it from the
+    camera (:func:`_in_shadow`).
+
+    Returns ``(hidden side, slabs completed, mirrored cloud indices, their plane offsets)``, or
+    None when the camera is not outside the object (not a camera-frame cloud) or nothing is
+    completed.
+    """
+    centroid = features.centroid
+    extent = _extent(features.points, centroid)
+    if not params.complete_hidden_side or np.linalg.norm(centroid) <= 1.5 * extent:
+        return None
+    far = 1 if closing @ unit(centroid) > 0 else 0  # side B lies along +closing
+    sign = 1.0 if far == 1 else -1.0
+    n_slabs = best.shape[1]
+    offsets = _mirror_offsets(rel, features.up, closing, slab, n_slabs, not features.upright, params.symmetry_band_m)
+    near_extreme = -sign * best[1 - far]  # the near side's extreme position along closing, per slab
+    reach = sign * (2.0 * offsets - near_extreme)  # the mirror image's reach on the far side
+    with np.errstate(invalid="ignore"):  # slabs with no points have -inf extremes
+        gain = np.nan_to_num(reach - best[far], nan=-np.inf)
+    candidates = near_members[gain[slab[near_members]] > depth]
+    if candidates.size == 0:
+        return None
+    c = offsets[slab[candidates]]
+    s = rel[candidates] @ closing
+    mirrored = features.cloud[candidates] + np.outer(2.0 * (c - s), closing)
+    ok = _in_shadow(mirrored, features.cloud, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(centroid), params.shadow_tolerance_m)
+    candidates, c = candidates[ok], c[ok]
+    if candidates.size == 0:
+        return None
+    return far, np.unique(slab[candidates]), candidates, c
+
+
+def _outline(
+    features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, depth: float, params: ObjectParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Outline points of the cluster on both sides of ``closing``.
 
     The cluster is cut into slabs half a voxel thick along ``axis``; in each slab the points
     within ``depth`` of the slab's extreme towards a side (its support point) are that side's
     outline, thinned on a grid of half a voxel. Closing along ``closing`` through such a point
     meets the surface where its normal lies along the closing line (the support point of a
-    convex section), whatever the normals estimated from one view say.
+    convex section), whatever the normals estimated from one view say. On the side facing away
+    from the camera, slabs whose far side is unseen take the mirror images of the near side's
+    outline instead (:func:`_hidden_side`).
 
-    Returns indices into ``features.cloud`` and their side (0 = A, the low end of ``closing``).
+    Returns indices into ``features.cloud``, their side (0 = A, the low end of ``closing``) and
+    their mirror plane offsets (NaN for observed points).
     """
     step = 0.5 * features.leaf
     rel = features.cloud - features.centroid
-    slab = np.floor((rel @ axis) / step).astype(np.int64)
-    slab -= slab.min()
-    out_idx, out_side = [], []
+    slab = _slab_ids(rel @ axis, step)
+    n_slabs = int(slab.max()) + 1
+    best = np.full((2, n_slabs), -np.inf)
+    members = []
     for side, sign in ((0, -1.0), (1, 1.0)):
         reach = sign * (rel @ closing)
-        best = np.full(int(slab.max()) + 1, -np.inf)
-        np.maximum.at(best, slab, reach)
-        members = np.flatnonzero(reach >= best[slab] - depth)
-        rep, _ = voxel_representatives(features.cloud[members], step)
-        out_idx.append(members[rep])
+        np.maximum.at(best[side], slab, reach)
+        members.append(np.flatnonzero(reach >= best[side][slab] - depth))
+    hidden = None
+    mirror = [np.full(m.size, np.nan) for m in members]
+    for near in (0, 1):  # the far side is 1 - near; only one of the two can be hidden
+        hidden = _hidden_side(features, rel, closing, slab, best, members[near], depth, params)
+        if hidden is not None and hidden[0] == 1 - near:
+            far, done, mirrored_idx, offsets = hidden
+            keep = ~np.isin(slab[members[far]], done)
+            members[far] = np.r_[members[far][keep], mirrored_idx]
+            mirror[far] = np.r_[mirror[far][keep], offsets]
+            break
+    out_idx, out_side, out_mirror = [], [], []
+    for side in (0, 1):
+        pts = features.cloud[members[side]]
+        mirrored = np.isfinite(mirror[side])
+        if mirrored.any():  # thin the mirror images where they will be, not where they come from
+            s = rel[members[side][mirrored]] @ closing
+            pts = pts.copy()
+            pts[mirrored] += np.outer(2.0 * (mirror[side][mirrored] - s), closing)
+        rep, _ = voxel_representatives(pts, step)
+        out_idx.append(members[side][rep])
         out_side.append(np.full(rep.size, side, dtype=np.int64))
-    return np.concatenate(out_idx), np.concatenate(out_side)
+        out_mirror.append(mirror[side][rep])
+    return np.concatenate(out_idx), np.concatenate(out_side), np.concatenate(out_mirror)
+
+
+def _mirror_points(features: ObjectFeatures, closing: np.ndarray, index: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Cloud points ``index`` mirrored across the planes ``(p - centroid) . closing = offsets``."""
+    p = features.cloud[index]
+    s = (p - features.centroid) @ closing
+    return p + np.outer(2.0 * (offsets - s), closing)
+
+
+def outline_points(features: ObjectFeatures, frame: GraspFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's outline points, (L, 3), mirror images where completed, and (L,) bool: completed."""
+    predicted = np.isfinite(frame.outline_mirror) if frame.outline_mirror is not None else np.zeros(frame.outline.size, dtype=bool)
+    points = features.cloud[frame.outline].copy()
+    if predicted.any():
+        points[predicted] = _mirror_points(features, frame.closing, frame.outline[predicted], frame.outline_mirror[predicted])
+    return points, predicted
 
 
 def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> tuple[ObjectFeatures, np.ndarray]:
     """The features with the frame's outline points appended (normals and curvature estimated
-    like the voxels'), and (M + L,) side labels: -1 for voxels, 0 or 1 for outline points."""
-    extra = features.cloud[frame.outline]
+    like the voxels'; a completed point takes its source's, mirrored), and (M + L,) side labels:
+    -1 for voxels, 0 or 1 for outline points. ``predicted`` marks the completed points."""
+    extra, predicted = outline_points(features, frame)
     radius = max(params.normal_radius_factor * features.leaf, params.normal_radius_min)
-    normals, curvature = _normals(extra, features.cloud, radius, features.centroid, _extent(features.points, features.centroid))
+    source = features.cloud[frame.outline]
+    normals, curvature = _normals(source, features.cloud, radius, features.centroid, _extent(features.points, features.centroid))
+    if predicted.any():  # a mirror image's normal is its source's, mirrored
+        u = frame.closing
+        normals[predicted] -= 2.0 * np.outer(normals[predicted] @ u, u)
     points = np.vstack([features.points, extra])
     side = np.r_[np.full(features.n_voxels, -1, dtype=np.int64), frame.outline_side]
     augmented = dataclasses.replace(
@@ -226,11 +397,13 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
         normals=np.vstack([features.normals, normals]),
         curvature=np.r_[features.curvature, curvature],
         tree=cKDTree(points),
+        predicted=np.r_[np.zeros(features.n_voxels, dtype=bool), predicted],
     )
     return augmented, side
 
 
-def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, slice_width: float, name: str, outline_depth: float) -> GraspFrame | None:
+def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams) -> GraspFrame | None:
+    slice_width, outline_depth = params.slice_width, params.outline_depth_m
     closing = unit(closing - (closing @ axis) * axis)
     if np.linalg.norm(closing) < 0.5:
         return None
@@ -243,8 +416,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, slic
     # Grasping plane: points within slice_width of the plane with normal = axis through the
     # centroid moved to the middle of the object's extent along the axis (a single view's
     # centroid is pulled towards the visible top).
-    along = (features.cloud - features.centroid) @ axis
-    along -= 0.5 * (along.min() + along.max())
+    along_raw = (features.cloud - features.centroid) @ axis
+    along = along_raw - 0.5 * (along_raw.min() + along_raw.max())
     mask = np.abs(along) <= slice_width
     if mask.sum() < 2:
         nearest = np.argsort(np.abs(along), kind="stable")[: max(2, min(20, along.size))]
@@ -256,9 +429,24 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, slic
     k = int(np.floor(_EXTREME_QUANTILE * (order.size - 1)))
     ia, ib = slab[order[k]], slab[order[order.size - 1 - k]]
     initial = features.cloud[[ia, ib]]
-    width = float((initial[1] - initial[0]) @ closing)
     _, initial_voxel = features.tree.query(initial)
-    outline, outline_side = _outline(features, axis, closing, outline_depth)
+    outline, outline_side, outline_mirror = _outline(features, axis, closing, outline_depth, params)
+    predicted = [False, False]
+    completed = np.flatnonzero(np.isfinite(outline_mirror))
+    if completed.size:  # the unseen side's initial point: the completed outline's extreme in the slice
+        pts = _mirror_points(features, closing, outline[completed], outline_mirror[completed])
+        middle = 0.5 * (along_raw.min() + along_raw.max())
+        in_slice = np.abs((pts - features.centroid) @ axis - middle) <= slice_width
+        if in_slice.any():
+            far = int(outline_side[completed[0]])
+            sign = 1.0 if far == 1 else -1.0
+            reach = sign * ((pts[in_slice] - features.centroid) @ closing)
+            j = int(np.argmax(reach))
+            if reach[j] > sign * ((initial[far] - features.centroid) @ closing):
+                initial = initial.copy()
+                initial[far] = pts[in_slice][j]
+                predicted[far] = True
+    width = float((initial[1] - initial[0]) @ closing)
     return GraspFrame(
         axis=axis,
         closing=closing,
@@ -270,6 +458,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, slic
         name=name,
         outline=outline,
         outline_side=outline_side,
+        outline_mirror=outline_mirror,
+        initial_predicted=(predicted[0], predicted[1]),
     )
 
 
@@ -294,18 +484,18 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
             _, _, axes = orthonormal_axes(features.points - np.outer((features.points - features.centroid) @ a, a))
             primary = axes[1]
     frames = []
-    primary_frame = _frame(features, a, unit(primary), params.slice_width, "primary", params.outline_depth_m)
+    primary_frame = _frame(features, a, unit(primary), "primary", params)
     if primary_frame is not None:
         frames.append(primary_frame)
     if not features.upright:  # lying: also close end to end, fingers spread across the object
-        swapped = _frame(features, unit(primary), a, params.slice_width, "secondary", params.outline_depth_m)
+        swapped = _frame(features, unit(primary), a, "secondary", params)
         if swapped is not None:
             frames.append(swapped)
     else:  # standing: also close across the footprint's sides (a box seen corner-on), narrowest first
         for closing in _footprint_axes(features.cloud, up):
             if abs(closing @ unit(primary)) > 0.999:
                 continue
-            frame = _frame(features, a, closing, params.slice_width, "secondary", params.outline_depth_m)
+            frame = _frame(features, a, closing, "secondary", params)
             if frame is not None:
                 frames.append(frame)
     return frames

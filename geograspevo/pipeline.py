@@ -229,11 +229,12 @@ def grasp_object(
                 sets = [side.thumb, *side.fingers]
                 collision_free = all(bool(m[np.searchsorted(s_, v)]) for m, s_, v in zip(masks, sets, idx))
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
-            candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality))
+            observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
+            candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
     if params.sort_by == "epsilon":
         candidates.sort(key=lambda c: (-c[10].epsilon, c[0], c[1], c[2]))
     grasps = []
-    for rank, (neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, free, quality) in enumerate(candidates[: params.top_k]):
+    for rank, (neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, free, quality, observed) in enumerate(candidates[: params.top_k]):
         fingers_mean = pos[1:].mean(axis=0)
         grasps.append(
             Grasp(
@@ -241,7 +242,7 @@ def grasp_object(
                 score=-neg_score,
                 score_normalized=-neg_score / total_weight,
                 terms=dict(zip(TERM_NAMES, ts.terms[g])),
-                contacts=tuple(Contact(names[j], tuple(pos[j]), tuple(nrm[j])) for j in range(len(names))),
+                contacts=tuple(Contact(names[j], tuple(pos[j]), tuple(nrm[j]), bool(observed[j])) for j in range(len(names))),
                 width_m=float(np.linalg.norm(fingers_mean - pos[0])),
                 hypothesis=frame.name,
                 thumb_side=_SIDE_NAMES[side_index],

@@ -11,7 +11,7 @@ from .params import TERM_NAMES
 
 __all__ = ["SCHEMA_VERSION", "Contact", "Grasp", "ObjectResult", "DetectResult", "ObjectDebug"]
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 _DIGITS = 6  # JSON floats are rounded to 1e-6 (micrometres for positions) so output is reproducible
 
 
@@ -26,14 +26,19 @@ def _vec(v: np.ndarray) -> list[float]:
 
 @dataclass(frozen=True)
 class Contact:
-    """One fingertip contact: finger name, position (3,) on the observed surface, outward unit normal (3,)."""
+    """One fingertip contact: finger name, position (3,), outward unit normal (3,).
+
+    ``observed`` is True for a point of the observed surface, False for a point completed on the
+    unseen side of the object (the mirror image of an observed one, docs/algorithm.md).
+    """
 
     finger: str
     position: tuple[float, float, float]
     normal: tuple[float, float, float]
+    observed: bool = True
 
     def to_dict(self) -> dict[str, Any]:
-        return {"finger": self.finger, "position": _vec(self.position), "normal": _vec(self.normal)}
+        return {"finger": self.finger, "position": _vec(self.position), "normal": _vec(self.normal), "observed": bool(self.observed)}
 
 
 @dataclass(frozen=True)

@@ -110,6 +110,24 @@ def tabletop_scene(rng: np.random.Generator, objects=("box", "cylinder"), spacin
     return cam, np.concatenate(labels)
 
 
+def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float = 0.005, angle: float = 0.01) -> None:
+    """Every observed contact is within ``max_gap`` of an observed point (off a rim: moved down
+    by less than that); every completed contact (``observed`` False) lies on the unseen side:
+    behind an observed point of the object on its line of sight from the camera at the origin,
+    and no farther from the observed points than the object is wide."""
+    pos = np.array([c.position for c in grasp.contacts])
+    observed = np.array([c.observed for c in grasp.contacts])
+    d = np.min(np.linalg.norm(object_points[None, :, :] - pos[:, None, :], axis=2), axis=1)
+    assert d[observed].max() <= max_gap, d
+    size = float(np.linalg.norm(np.ptp(object_points, axis=0)))
+    for q in pos[~observed]:
+        assert d[~observed].max() <= size
+        rng = np.linalg.norm(object_points, axis=1)
+        cos = (object_points @ q) / (rng * np.linalg.norm(q))
+        on_ray = cos >= np.cos(angle)
+        assert np.any(rng[on_ray] < np.linalg.norm(q)), "a completed contact the camera would have seen"
+
+
 def assert_opposite_sides(contacts: np.ndarray, object_points: np.ndarray, radius: float = 0.015, margin: float = 0.02) -> None:
     """Thumb (row 0) and each finger are on opposite sides of the object along their line.
 

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SAMPLES, tabletop_scene
+from conftest import SAMPLES, assert_contacts_supported, tabletop_scene
 from geograspevo import detect
 from geograspevo.cli import main
 from geograspevo.errors import GeoGraspError
@@ -201,9 +201,7 @@ def test_fuzz_detect_gives_valid_results_or_our_errors(points, gripper, seed):
     for obj in result.objects:
         for g in obj.grasps:
             assert len(g.contacts) == n
-            pos = np.array([c.position for c in g.contacts])
-            d = np.min(np.linalg.norm(points[None, :, :] - pos[:, None, :], axis=2), axis=1)
-            assert d.max() <= 0.005  # contacts are input points, or within 5 mm of one (off a rim)
+            assert_contacts_supported(g, points)  # input points (off a rim: within 5 mm), or completed behind them
             assert all(abs(np.linalg.norm(c.normal) - 1) < 1e-9 for c in g.contacts)
 
 

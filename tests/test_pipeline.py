@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import SAMPLES, assert_opposite_sides, tabletop_scene
+from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, tabletop_scene
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
@@ -20,14 +20,15 @@ def _check_grasp_geometry(result, points, gripper):
             assert len(g.contacts) == gripper.n_fingers
             assert g.contacts[0].finger == gripper.thumb_name
             pos = np.array([c.position for c in g.contacts])
-            # every contact is an observed point of its object, or (off a rim) within 5 mm of one
+            # an observed point of its object (off a rim: within 5 mm of one), or one completed
+            # on its unseen side
             member = points[obj.indices]
-            d = np.min(np.linalg.norm(member[None, :, :] - pos[:, None, :], axis=2), axis=1)
-            assert d.max() <= 0.005
+            assert_contacts_supported(g, member)
             normals = np.array([c.normal for c in g.contacts])
             np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
             # thumb and fingers on opposite sides of the object's centroid
-            assert_opposite_sides(pos, member)
+            completed = np.array([not c.observed for c in g.contacts])
+            assert_opposite_sides(pos, np.vstack([member, pos[completed]]))  # a completed contact stands for the unseen side
 
 
 @pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "barrett-bh8"])

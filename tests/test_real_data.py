@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from conftest import assert_opposite_sides
+from conftest import assert_contacts_supported, assert_opposite_sides
 from geograspevo import detect, load_gripper, load_scene
 
 UOC_FRAMES = ["000000", "000002", "000004", "000005", "000006", "000008"]
@@ -69,12 +69,12 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert obj.reason, f"{frame} object {obj.id}: no grasp and no reason"
                 continue
             n_ok += 1
-            tree = cKDTree(scene.points[obj.indices])
             for g in obj.grasps:
                 pos = np.array([c.position for c in g.contacts])
                 assert pos.shape == (gripper.n_fingers, 3)
-                assert tree.query(pos)[0].max() <= 0.005
-                assert_opposite_sides(pos, scene.points[obj.indices])
+                assert_contacts_supported(g, scene.points[obj.indices])
+                completed = np.array([not c.observed for c in g.contacts])
+                assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
     assert n_ok >= 0.5 * n_objects  # measured 60 to 87 %; the rest are too small for the apertures (the paper's orange)
 
 
