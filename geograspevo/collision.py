@@ -13,7 +13,7 @@ from .plane import signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear"]
 
-TABLE_TOLERANCE_M = 0.002  # a tip may rest on the table (sensor noise), not sink into it
+TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,10 +46,13 @@ def tip_centres(points: np.ndarray, closing: np.ndarray, radius: float, is_thumb
 
 
 def table_clear(centres: np.ndarray, plane: np.ndarray | None, radius: float) -> np.ndarray:
-    """(K,) True where a tip sphere of ``radius`` at each centre stays above the table plane."""
+    """(K,) True where a tip sphere of ``radius`` at each centre stays ``TABLE_CLEARANCE_M`` above the table plane.
+
+    The plane is estimated from noisy points, so a tip planned to graze it may sink into the real
+    table by a millimetre or two: the clearance keeps it off."""
     if plane is None:
         return np.ones(centres.shape[0], dtype=bool)
-    return signed_distance(centres, plane) >= radius - TABLE_TOLERANCE_M
+    return signed_distance(centres, plane) >= radius + TABLE_CLEARANCE_M
 
 
 def objects_clear(centres: np.ndarray, radius: float, obstacles: Obstacles, object_id: int) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 from conftest import assert_contacts_supported, assert_opposite_sides
 from geograspevo import detect, load_gripper, load_scene
