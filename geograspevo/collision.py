@@ -13,6 +13,7 @@ from .plane import signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear"]
 
+CLOSING_STROKE_M = 0.04  # a fingertip closes from this far outside its contact; the whole stroke must clear the table
 TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
 
 

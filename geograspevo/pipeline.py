@@ -67,6 +67,10 @@ def _nms(positions: list[np.ndarray], radius: float, k: int) -> list[int]:
 def _tip_checks(features, side, gripper: GripperSpec, plane, obstacles, object_id: int):
     """Per-contact fingertip checks of one side's candidate sets.
 
+    The tip sphere at its contact keeps ``TABLE_CLEARANCE_M`` above the table and contains no
+    point of another object. (The start of each tip's stroke, which depends on the tuple's
+    line, is checked by the ranking.)
+
     Returns the masks ``(thumb_ok, [finger_ok, ...])`` and the number of candidate tuples each
     check removes: ``{"table": n, "objects": n}`` (counted in that order).
     """
@@ -155,6 +159,7 @@ def grasp_object(
         frame_sides, frame_scores = [], []
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
+            heights = signed_distance(feats.points, plane) if plane is not None else None
         for side_index in (0, 1):
             with timer("candidates"):
                 side = side_candidates(feats, frame, gripper, side_index, params.object, outline_side)
@@ -168,7 +173,7 @@ def grasp_object(
                         rejected[key] += counts[key]
                 rejected["opening"] += _opening_rejections(feats, side, gripper)
             with timer("ranking"):
-                ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg)
+                ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
             frame_sides.append(side)
             frame_scores.append(ts)
             if ts is None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .candidates import SideCandidates
+from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M
 from .features import ObjectFeatures
 from .gripper import GripperSpec
 from .params import RankingWeights
@@ -69,8 +70,17 @@ def _unary(features: ObjectFeatures, side: SideCandidates, idx: np.ndarray, line
     return np.stack([r2, r3, r5], axis=1)
 
 
-def _pair(features: ObjectFeatures, side: SideCandidates, thumb: np.ndarray, finger: np.ndarray, spec, gripper: GripperSpec, tol: float, max_tilt_sin: float):
-    """Pair terms r1, r4 (T, C) and feasibility (T, C) of thumb candidates against one finger's."""
+def _pair(
+    features: ObjectFeatures, side: SideCandidates, thumb: np.ndarray, finger: np.ndarray, spec, gripper: GripperSpec,
+    tol: float, max_tilt_sin: float, heights: np.ndarray | None = None,
+):
+    """Pair terms r1, r4 (T, C) and feasibility (T, C) of thumb candidates against one finger's.
+
+    With ``heights`` (the height of every point above the table), a pair is also infeasible when
+    the start of either tip's closing stroke along the pair's line (``CLOSING_STROKE_M`` plus a
+    tip radius back from its contact: a tilted line runs lower there) is within
+    ``TABLE_CLEARANCE_M`` of the table.
+    """
     pt, pf = features.points[thumb], features.points[finger]
     nt, nf = features.normals[thumb], features.normals[finger]
     d = pf[None, :, :] - pt[:, None, :]
@@ -88,6 +98,11 @@ def _pair(features: ObjectFeatures, side: SideCandidates, thumb: np.ndarray, fin
         & (dist >= MIN_CONTACT_GAP_M)
         & (d @ side.closing > 0)
     )
+    if heights is not None:
+        radius = 0.5 * gripper.tip_size_m
+        rise = (CLOSING_STROKE_M + radius) * (u @ features.up)  # (T, C): how much the line rises over a stroke
+        floor = radius + TABLE_CLEARANCE_M
+        feasible &= (heights[thumb][:, None] - rise >= floor) & (heights[finger][None, :] + rise >= floor)
     return anti, _distance_term(offset, spec.aperture_lo, spec.aperture_hi), feasible
 
 
@@ -98,6 +113,7 @@ def rank_side(
     weights: RankingWeights,
     tol: float,
     max_tilt_deg: float = 10.0,
+    heights: np.ndarray | None = None,
 ) -> TupleScores | None:
     """Score the best tuple per thumb candidate of one side, exactly; None if no tuple is feasible.
 
@@ -110,6 +126,9 @@ def rank_side(
         The line from the thumb to each finger across the object (its component orthogonal to
         the spread axis) may rise or fall at most this angle from the table's plane: a hand
         closes parallel to the table, not from the top of an object to its bottom.
+    heights : (M,) float, optional
+        Height of each of ``features.points`` above the table (m): tips whose closing stroke
+        would start in or near the table make a tuple infeasible (see :func:`_pair`).
     """
     if not side.complete:
         return None
@@ -126,7 +145,7 @@ def rank_side(
     for k in order:
         idx = side.fingers[k]
         uf = _unary(features, side, idx, side.finger_line, curv[idx])
-        anti, dist_term, feasible = _pair(features, side, thumb, idx, gripper.fingers[k], gripper, tol, max_tilt_sin)
+        anti, dist_term, feasible = _pair(features, side, thumb, idx, gripper.fingers[k], gripper, tol, max_tilt_sin, heights)
         value = (w1 * anti + w4 * dist_term) / n + (uf @ np.array([w2, w3, w5]))[None, :] / n_contacts
         pair_value[k] = np.where(feasible, value, -np.inf)
     # Dynamic programming from the last finger (along the axis) back to the first.
