@@ -85,8 +85,11 @@ def side_candidates(
     side_of = np.where(across < 0, 0, 1)
 
     seed = int(frame.initial_voxel[thumb_side])
-    if frame.initial_predicted[thumb_side]:  # a completed initial point is itself an outline point
-        seed = int(features.tree.query(frame.initial[thumb_side])[1])
+    if outline_side is not None and outline[thumb_side].any():
+        # The seed (the thumb's reference normal) is the side's outline point nearest the initial
+        # point: the nearest voxel may lie on the top face, turned away from every outline normal.
+        ring = np.flatnonzero(outline[thumb_side])
+        seed = int(ring[np.argmin(np.linalg.norm(pts[ring] - frame.initial[thumb_side], axis=1))])
     near = np.asarray(features.tree.query_ball_point(frame.initial[thumb_side], radius), dtype=np.int64)
     keep = near[(side_of[near] == thumb_side) & (nrm[near] @ nrm[seed] >= cos_max) & outline[thumb_side][near]]
     thumb = np.union1d(keep, [seed]) if side_of[seed] == thumb_side and outline[thumb_side][seed] else keep

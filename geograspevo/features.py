@@ -23,6 +23,7 @@ log = logging.getLogger(__name__)
 _MAX_NORMAL_POINTS = 30_000  # full-resolution points used for normal estimation
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
+BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
 _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
@@ -130,13 +131,20 @@ def _resting_axis(points: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, bool]
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
-    horizontal extent (standing), else the main horizontal direction (PCA of the points
-    projected onto the table). A free 3-D PCA axis runs diagonally through a mug's handle or a
-    partial view's visible faces.
+    horizontal extent (standing), else the main horizontal direction. That direction is the
+    long side of the footprint's minimum-area rectangle when the footprint is a rectangle (a
+    box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle), else the PCA of
+    the points projected onto the table. One view samples a box's faces unevenly, which turns
+    the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
+    a mug's handle or a partial view's visible faces.
     """
-    flat = points - np.outer(points @ up, up)
-    _, _, axes = orthonormal_axes(flat)
-    horizontal = unit(axes[0] - (axes[0] @ up) * up)
+    axes_fp, fill = _footprint_axes(points, up)
+    if fill >= BOX_FOOTPRINT_FILL:
+        horizontal = axes_fp[1]
+    else:
+        flat = points - np.outer(points @ up, up)
+        _, _, axes = orthonormal_axes(flat)
+        horizontal = unit(axes[0] - (axes[0] @ up) * up)
     height = float(np.ptp(points @ up))
     length = float(np.ptp(points @ horizontal))
     if height >= length:
@@ -466,11 +474,14 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
 def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()) -> list[GraspFrame]:
     """The grasp hypotheses of an object, preferred first.
 
-    The primary frame closes across the object through its grasping plane, parallel to the
-    table: ``closing = up x axis`` for a lying object; for a standing object (axis near the
-    table normal) the horizontal direction across the line of sight, so that both initial
-    points are on the visible outline. For a lying object a second frame closes end to end
-    (along the axis) with the fingers spread across it, used when the first does not fit.
+    A lying object is closed across, through its grasping plane, parallel to the table
+    (``closing = up x axis``); a second frame closes end to end (along the axis) with the fingers
+    spread across it, used when the first does not fit. A standing object (axis near the table
+    normal) whose footprint is a rectangle (a box: the convex hull fills at least
+    ``BOX_FOOTPRINT_FILL`` of its minimum-area rectangle) is closed across the rectangle's
+    sides, narrowest first, then across the line of sight; any other standing object (round)
+    across the line of sight first, so that both initial points are on the visible outline,
+    then across the footprint's sides.
     """
     a, up = features.major_axis, features.up
     if not features.upright:
@@ -483,27 +494,26 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
         else:  # looking straight along the axis: close across the slice's wider direction
             _, _, axes = orthonormal_axes(features.points - np.outer((features.points - features.centroid) @ a, a))
             primary = axes[1]
+    primary = unit(primary)
+    if not features.upright:  # lying: across, then end to end with the fingers spread across the object
+        closings = [(a, primary), (primary, a)]
+    else:
+        footprint, fill = _footprint_axes(features.cloud, up)
+        footprint = [c for c in footprint if abs(c @ primary) <= 0.999]
+        ordered = footprint + [primary] if fill >= BOX_FOOTPRINT_FILL else [primary] + footprint
+        closings = [(a, c) for c in ordered]
     frames = []
-    primary_frame = _frame(features, a, unit(primary), "primary", params)
-    if primary_frame is not None:
-        frames.append(primary_frame)
-    if not features.upright:  # lying: also close end to end, fingers spread across the object
-        swapped = _frame(features, unit(primary), a, "secondary", params)
-        if swapped is not None:
-            frames.append(swapped)
-    else:  # standing: also close across the footprint's sides (a box seen corner-on), narrowest first
-        for closing in _footprint_axes(features.cloud, up):
-            if abs(closing @ unit(primary)) > 0.999:
-                continue
-            frame = _frame(features, a, closing, "secondary", params)
-            if frame is not None:
-                frames.append(frame)
+    for axis, closing in closings:
+        frame = _frame(features, axis, closing, "secondary" if frames else "primary", params)
+        if frame is not None:
+            frames.append(frame)
     return frames
 
 
-def _footprint_axes(points: np.ndarray, up: np.ndarray) -> list[np.ndarray]:
+def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:
     """The two axes of the minimum-area rectangle around the points' footprint on the table
-    (rotating calipers over the 2-D convex hull), the narrower direction first."""
+    (rotating calipers over the 2-D convex hull), the narrower direction first, and the fraction
+    of the rectangle the hull fills (1 for a rectangle, pi / 4 for a disc; 0 without a hull)."""
     from scipy.spatial import ConvexHull, QhullError
 
     helper = np.eye(3)[int(np.argmin(np.abs(up)))]
@@ -513,12 +523,15 @@ def _footprint_axes(points: np.ndarray, up: np.ndarray) -> list[np.ndarray]:
     try:
         hull = flat[ConvexHull(flat).vertices]
     except (QhullError, ValueError):
-        return []
+        return [], 0.0
     edges = np.roll(hull, -1, axis=0) - hull
     dirs = edges / np.maximum(np.linalg.norm(edges, axis=1, keepdims=True), 1e-12)
     normals = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
     along = np.ptp(hull @ dirs.T, axis=0)
     across = np.ptp(hull @ normals.T, axis=0)
     k = int(np.argmin(along * across))
+    x, y = hull[:, 0], hull[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    fill = area / max(float(along[k] * across[k]), 1e-18)
     narrow, wide = (normals[k], dirs[k]) if across[k] <= along[k] else (dirs[k], normals[k])
-    return [unit(narrow[0] * e1 + narrow[1] * e2), unit(wide[0] * e1 + wide[1] * e2)]
+    return [unit(narrow[0] * e1 + narrow[1] * e2), unit(wide[0] * e1 + wide[1] * e2)], fill

@@ -13,7 +13,7 @@ import numpy as np
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
-from .collision import Obstacles, objects_clear, table_clear, tip_centres
+from .collision import TABLE_CLEARANCE_M, Obstacles, objects_clear, table_clear, tip_centres
 from .errors import GeometryError
 from .features import grasp_frames, object_features, with_outline
 from .filtering import band_pass
@@ -147,6 +147,15 @@ def grasp_object(
     rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
+    if plane is not None and not params.keep_colliding:
+        top = float(np.percentile(signed_distance(cloud, plane), 99))
+        need = 0.5 * gripper.tip_size_m + TABLE_CLEARANCE_M
+        if top < need:  # every tip touching its side would sink into the table
+            reasons.append(
+                f"object too low for the fingertips: its top is {top * 1000:.1f} mm above the table, "
+                f"a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up"
+            )
+            frames = []
     for frame in frames:
         if frame.width > gripper.max_opening_m:
             reasons.append(
@@ -202,7 +211,7 @@ def grasp_object(
         debug=debug,
     )
     if not found:
-        decisive = [r for r in reasons if "too small" in r or "exceeds" in r]
+        decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
     found.sort(key=lambda item: item[:4])
