@@ -66,6 +66,7 @@ class ObjectFeatures:
     leaf: float
     tree: cKDTree
     predicted: np.ndarray | None = None  # (M,) bool: True for points completed on the unseen side (not observed)
+    cache: dict = dataclasses.field(default_factory=dict, repr=False)  # lazily built indexes (the shadow check's)
 
     @property
     def n_voxels(self) -> int:
@@ -243,7 +244,18 @@ def _mirror_offsets(
     return np.where(valid, offsets, fallback)
 
 
-def _in_shadow(candidates: np.ndarray, cloud: np.ndarray, angle: float, tolerance: float) -> np.ndarray:
+def _shadow_index(features: ObjectFeatures) -> tuple[cKDTree, np.ndarray]:
+    """The observed points' lines of sight (a KD-tree of unit directions) and ranges, built once per object."""
+    if "shadow" not in features.cache:
+        cloud = features.cloud
+        step = max(1, int(np.ceil(cloud.shape[0] / _MAX_SHADOW_POINTS)))
+        support = cloud[::step]
+        rng = np.linalg.norm(support, axis=1)
+        features.cache["shadow"] = (cKDTree(support / rng[:, None]), rng)
+    return features.cache["shadow"]
+
+
+def _in_shadow(candidates: np.ndarray, features: ObjectFeatures, angle: float, tolerance: float) -> np.ndarray:
     """Which candidate points (camera frame) the observed cloud hides from the camera at the origin.
 
     A point on the unseen side must lie behind the observed surface along its line of sight: some
@@ -254,16 +266,13 @@ def _in_shadow(candidates: np.ndarray, cloud: np.ndarray, angle: float, toleranc
     """
     if candidates.shape[0] == 0:
         return np.zeros(0, dtype=bool)
-    step = max(1, int(np.ceil(cloud.shape[0] / _MAX_SHADOW_POINTS)))
-    support = cloud[::step]
-    rng = np.linalg.norm(support, axis=1)
-    tree = cKDTree(support / rng[:, None])
+    tree, rng = _shadow_index(features)
     q_rng = np.linalg.norm(candidates, axis=1)
-    k = min(_SHADOW_NEIGHBOURS, support.shape[0])
+    k = min(_SHADOW_NEIGHBOURS, rng.size)
     dist, idx = tree.query(candidates / q_rng[:, None], k=k, distance_upper_bound=angle)
     dist, idx = dist.reshape(candidates.shape[0], k), idx.reshape(candidates.shape[0], k)
     hit = np.isfinite(dist)
-    depth = np.where(hit, rng[np.minimum(idx, support.shape[0] - 1)], np.nan)
+    depth = np.where(hit, rng[np.minimum(idx, rng.size - 1)], np.nan)
     with np.errstate(invalid="ignore"):
         in_front = np.any(hit & (depth < q_rng[:, None] - tolerance), axis=1)
         behind = np.any(hit & (depth > q_rng[:, None] + tolerance), axis=1)
@@ -276,7 +285,7 @@ def _hidden_side(
     closing: np.ndarray,
     slab: np.ndarray,
     best: np.ndarray,
-    near_members: np.ndarray,
+    members: list[np.ndarray],
     depth: float,
     params: ObjectParams,
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -285,7 +294,7 @@ def _hidden_side(
     One view shows the side of an object that faces the camera and only the upper part of the
     side that faces away, so the extreme seen on the far side lies near the top edge, where a
     closing fingertip slips. Following Bohg et al. (ICRA 2011, "Mind the gap"), the far side is
-    completed by symmetry: in each slab the near side's outline points are mirrored across the
+    completed by symmetry: in each slab the near side's outline points (``members[near]``) are mirrored across the
     vertical symmetry plane (:func:`_mirror_offsets`) and used where the mirror reaches more
     than ``depth`` beyond what is seen, and only where the observed surface hides it from the
     camera (:func:`_in_shadow`).
@@ -300,6 +309,7 @@ def _hidden_side(
         return None
     far = 1 if closing @ unit(centroid) > 0 else 0  # side B lies along +closing
     sign = 1.0 if far == 1 else -1.0
+    near_members = members[1 - far]
     n_slabs = best.shape[1]
     offsets = _mirror_offsets(rel, features.up, closing, slab, n_slabs, not features.upright, params.symmetry_band_m)
     near_extreme = -sign * best[1 - far]  # the near side's extreme position along closing, per slab
@@ -312,7 +322,7 @@ def _hidden_side(
     c = offsets[slab[candidates]]
     s = rel[candidates] @ closing
     mirrored = features.cloud[candidates] + np.outer(2.0 * (c - s), closing)
-    ok = _in_shadow(mirrored, features.cloud, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(centroid), params.shadow_tolerance_m)
+    ok = _in_shadow(mirrored, features, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(centroid), params.shadow_tolerance_m)
     candidates, c = candidates[ok], c[ok]
     if candidates.size == 0:
         return None
@@ -345,16 +355,13 @@ def _outline(
         reach = sign * (rel @ closing)
         np.maximum.at(best[side], slab, reach)
         members.append(np.flatnonzero(reach >= best[side][slab] - depth))
-    hidden = None
     mirror = [np.full(m.size, np.nan) for m in members]
-    for near in (0, 1):  # the far side is 1 - near; only one of the two can be hidden
-        hidden = _hidden_side(features, rel, closing, slab, best, members[near], depth, params)
-        if hidden is not None and hidden[0] == 1 - near:
-            far, done, mirrored_idx, offsets = hidden
-            keep = ~np.isin(slab[members[far]], done)
-            members[far] = np.r_[members[far][keep], mirrored_idx]
-            mirror[far] = np.r_[mirror[far][keep], offsets]
-            break
+    hidden = _hidden_side(features, rel, closing, slab, best, members, depth, params)
+    if hidden is not None:
+        far, done, mirrored_idx, offsets = hidden
+        keep = ~np.isin(slab[members[far]], done)
+        members[far] = np.r_[members[far][keep], mirrored_idx]
+        mirror[far] = np.r_[mirror[far][keep], offsets]
     out_idx, out_side, out_mirror = [], [], []
     for side in (0, 1):
         pts = features.cloud[members[side]]

@@ -13,7 +13,7 @@ import numpy as np
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
-from .collision import TABLE_CLEARANCE_M, Obstacles, objects_clear, table_clear, tip_centres
+from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, objects_clear, table_clear, tip_centres
 from .errors import GeometryError
 from .features import grasp_frames, object_features, with_outline
 from .filtering import band_pass
@@ -117,6 +117,21 @@ def _off_the_rim(positions: np.ndarray, normals: np.ndarray, up: np.ndarray, dro
     return positions - np.outer(on_rim * drop_m, up), normals
 
 
+def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> bool:
+    """Whether every fingertip's closing stroke starts clear of the table.
+
+    The hand closes along ``c = unit(mean(fingers) - thumb)``: the thumb from
+    ``CLOSING_STROKE_M`` plus a tip radius behind its contact along ``+c``, the fingers along
+    ``-c`` (the harness's ``execute_grasp`` and the lift test close the same way). The ranking
+    checks each thumb-finger line; the mean line of an uneven finger spread tilts a little more.
+    """
+    c = positions[1:].mean(axis=0) - positions[0]
+    c /= max(np.linalg.norm(c), 1e-12)
+    back = CLOSING_STROKE_M + radius
+    starts = np.vstack([positions[:1] - back * c, positions[1:] + back * c])
+    return bool(table_clear(starts, plane, radius).all())
+
+
 def grasp_object(
     cloud: np.ndarray,
     up: np.ndarray | None,
@@ -150,10 +165,11 @@ def grasp_object(
     if plane is not None and not params.keep_colliding:
         top = float(np.percentile(signed_distance(cloud, plane), 99))
         need = 0.5 * gripper.tip_size_m + TABLE_CLEARANCE_M
-        if top < need:  # every tip touching its side would sink into the table
+        if top < need + params.object.rim_drop_m:  # every tip touching its side, below the rim, would sink into the table
             reasons.append(
                 f"object too low for the fingertips: its top is {top * 1000:.1f} mm above the table, "
-                f"a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up"
+                f"a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up and "
+                f"{params.object.rim_drop_m * 1000:.1f} mm below the rim"
             )
             frames = []
     for frame in frames:
@@ -173,6 +189,7 @@ def grasp_object(
             with timer("candidates"):
                 side = side_candidates(feats, frame, gripper, side_index, params.object, outline_side)
                 masks, counts = _tip_checks(feats, side, gripper, plane, obstacles, object_id)
+                side_counts = counts
                 side_masks[id(side)] = masks  # --keep-colliding marks grasps with these later
                 if not params.keep_colliding:
                     side = dataclasses.replace(
@@ -189,7 +206,9 @@ def grasp_object(
                 if side.reason:
                     reasons.append(side.reason)
                 elif not side.complete:
-                    reasons.append(f"{frame.name}: every candidate's fingertip would hit the table or another object")
+                    what = "the table" if side_counts["table"] and not side_counts["objects"] else (
+                        "another object" if side_counts["objects"] and not side_counts["table"] else "the table or another object")
+                    reasons.append(f"{frame.name}: every candidate's fingertip would hit {what}")
                 else:
                     reasons.append(f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}")
                 continue
@@ -236,6 +255,9 @@ def grasp_object(
             pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)
             if pose.approach @ up_vec > 1e-6:
                 rejected["approach"] += 1
+                continue
+            if plane is not None and not params.keep_colliding and not _strokes_clear(pos, plane, 0.5 * gripper.tip_size_m):
+                rejected["table"] += 1
                 continue
             collision_free = True
             if params.keep_colliding:

@@ -69,8 +69,8 @@ def tabletop_scene(rng: np.random.Generator, objects=("box", "cylinder"), spacin
     offsets = [np.array([-0.1, 0.0, 0.0]), np.array([0.1, 0.02, 0.0]), np.array([0.0, 0.15, 0.0])]
     for k, kind in enumerate(objects):
         c = offsets[k]
-        if kind == "box":  # 6 x 9 x 12 cm standing box
-            sx, sy, sz = 0.06, 0.09, 0.12
+        if kind in ("box", "tile"):  # 6 x 9 x 12 cm standing box, or a 10 x 8 x 1.6 cm tile
+            sx, sy, sz = (0.06, 0.09, 0.12) if kind == "box" else (0.10, 0.08, 0.016)
             u = np.arange(-0.5, 0.5, spacing / 0.09)
             a, b = np.meshgrid(u, u)
             a, b = a.ravel(), b.ravel()

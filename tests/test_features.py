@@ -60,3 +60,100 @@ def test_origin_centred_cloud_normals_point_out(rng):
     sphere = 0.04 * d / np.linalg.norm(d, axis=1, keepdims=True)
     feats = object_features(sphere, None, tip_size_mm=20)
     assert np.mean((feats.normals * (feats.points - feats.centroid)).sum(1) > 0) > 0.98
+
+
+def _view_from(table_points: np.ndarray, target: np.ndarray, azimuth: float, elevation: float, distance: float = 0.7):
+    """Camera-frame coordinates of table-frame points seen from a camera at ``elevation`` above the
+    table, ``azimuth`` around it, looking at ``target``; and the table normal in the camera frame."""
+    direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    eye = target + distance * direction
+    z = -direction
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    rot = np.stack([x, y, z])  # rows: camera axes in the table frame
+    return (table_points - eye) @ rot.T, rot @ np.array([0.0, 0.0, 1.0])
+
+
+def _visible_cylinder(rng, elevation_deg: float, r=0.03, length=0.16, spacing=0.0015):
+    """A can lying along x on z = 0, seen from the -y side at the given elevation: (camera points, up, R)."""
+    theta = np.arange(0.0, 2 * np.pi, spacing / r)
+    s = np.arange(-length / 2, length / 2, spacing)
+    t, ss = np.meshgrid(theta, s)
+    pts = np.stack([ss.ravel(), r * np.cos(t.ravel()), r + r * np.sin(t.ravel())], 1)
+    normals = np.stack([np.zeros(t.size), np.cos(t.ravel()), np.sin(t.ravel())], 1)
+    elev, azim = np.radians(elevation_deg), np.radians(-90.0)
+    eye = np.array([0, 0, r]) + 0.7 * np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
+    seen = ((eye - pts) * normals).sum(1) > 0.05 * np.linalg.norm(eye - pts, axis=1)  # convex: back faces are hidden
+    cam, up = _view_from(pts[seen], np.array([0, 0, r]), azim, elev)
+    return cam + rng.normal(scale=0.0003, size=cam.shape), up, r
+
+
+def test_hidden_side_is_completed_at_the_equator_behind_the_observed_surface(rng):
+    from geograspevo.features import outline_points
+    from geograspevo.params import ObjectParams
+
+    cam, up, r = _visible_cylinder(rng, elevation_deg=35.0)
+    feats = object_features(cam, up, tip_size_mm=20)
+    assert not feats.upright
+    primary = grasp_frames(feats)[0]
+    # Seen from 35 degrees, the far side shows only its top: the seen width is about r (1 + sin 35).
+    observed_only = grasp_frames(feats, ObjectParams(complete_hidden_side=False))[0]
+    assert observed_only.width < 1.7 * r
+    assert abs(primary.width - 2 * r) < 0.1 * 2 * r  # completed: the diameter
+    pts, predicted = outline_points(feats, primary)
+    assert predicted.sum() >= 10
+    height = pts[predicted] @ up - (cam @ up).min()  # above the can's lowest seen point, about the table
+    assert abs(np.median(height) - r) < 0.3 * r  # the far side's widest point, not its top edge
+    # every completed point lies behind the observed surface on its line of sight
+    ranges = np.linalg.norm(cam, axis=1)
+    for q in pts[predicted][::5]:
+        cos = cam @ q / (ranges * np.linalg.norm(q))
+        on_ray = cos > np.cos(0.01)
+        assert on_ray.any() and ranges[on_ray].min() < np.linalg.norm(q)
+
+
+def test_no_completion_without_a_camera_outside_the_object(rng):
+    from geograspevo.features import outline_points
+
+    cam, up, _ = _visible_cylinder(rng, elevation_deg=35.0)
+    centred = cam - cam.mean(axis=0)  # already segmented, no viewpoint: nothing to mirror against
+    feats = object_features(centred, up, tip_size_mm=20)
+    for frame in grasp_frames(feats):
+        assert not outline_points(feats, frame)[1].any()
+        assert frame.initial_predicted == (False, False)
+
+
+def test_shadow_check_keeps_only_points_hidden_behind_the_surface():
+    from geograspevo.features import _in_shadow
+
+    g = np.arange(-0.05, 0.05, 0.002)
+    xx, yy = np.meshgrid(g, g)
+    patch = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.5)]  # a square 10 cm wide, 0.5 m in front of the camera
+    feats = object_features(patch, None, tip_size_mm=20)
+    candidates = np.array([
+        [0.0, 0.0, 0.55],  # behind the patch: hidden
+        [0.0, 0.0, 0.45],  # in front of it: it would have been seen
+        [0.09, 0.0, 0.55],  # behind, but outside the patch's silhouette: seen against the background
+    ])
+    np.testing.assert_array_equal(_in_shadow(candidates, feats, 0.005, 0.003), [True, False, False])
+
+
+def test_box_footprint_gives_the_axis_along_its_sides(rng):
+    from geograspevo.features import _resting_axis
+
+    # A 12 x 6 x 4 cm box, yawed 25 degrees, seen from one corner: the top and two sides, unevenly.
+    lx, ly, lz, step = 0.12, 0.06, 0.04, 0.002
+    gx, gy = np.meshgrid(np.arange(0, lx, step), np.arange(0, ly, step))
+    top = np.c_[gx.ravel(), gy.ravel(), np.full(gx.size, lz)]
+    sx, sz = np.meshgrid(np.arange(0, lx, step), np.arange(0, lz, step))
+    front = np.c_[sx.ravel(), np.zeros(sx.size), sz.ravel()]
+    ty, tz = np.meshgrid(np.arange(0, ly, step / 3), np.arange(0, lz, step / 3))  # densely sampled end face
+    end = np.c_[np.zeros(ty.size), ty.ravel(), tz.ravel()]
+    box = np.vstack([top, front, end]) - [lx / 2, ly / 2, 0]
+    yaw = np.radians(25.0)
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    box = box @ rot.T + rng.normal(scale=0.0003, size=box.shape)
+    axis, upright = _resting_axis(box, np.array([0.0, 0.0, 1.0]))
+    assert not upright
+    assert abs(axis @ rot[:, 0]) > np.cos(np.radians(2.0))

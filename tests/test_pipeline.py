@@ -86,3 +86,34 @@ def test_synthetic_sample_every_object_grasped_by_a_parallel_gripper():
         assert obj.grasps or "exceeds the gripper's max opening" in obj.reason
     normal = np.array(result.plane["coefficients"][:3])
     assert abs(normal @ np.array(truth["table"]["plane"][:3])) > 0.999
+
+
+def test_an_object_lower_than_the_fingertips_need_is_reported_too_low(rng):
+    points, labels = tabletop_scene(rng, objects=("tile", "box"))
+    result = detect(points, load_gripper("paper-3f"), seed=0)  # 25 mm tips: centres 14.5 mm up, 4.5 mm below the rim
+    by_truth = {int(np.bincount(labels[o.indices]).argmax()): o for o in result.objects}
+    tile = by_truth[1]
+    assert tile.status == "no_grasp" and "too low for the fingertips" in tile.reason, tile.reason
+    assert by_truth[2].status == "ok"
+
+
+@pytest.mark.parametrize("gripper_name", ["robotiq-2f-85", "paper-3f"])
+def test_fingertip_strokes_start_above_the_table(scene_and_labels, gripper_name):
+    from geograspevo.collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M
+    from geograspevo.plane import signed_distance
+
+    points, _ = scene_and_labels
+    gripper = load_gripper(gripper_name)
+    result = detect(points, gripper, seed=0)
+    r = 0.5 * gripper.tip_size_m
+    n_checked = 0
+    for obj in result.objects:
+        for g in obj.grasps:
+            pos = np.array([c.position for c in g.contacts])
+            line = pos[1:].mean(axis=0) - pos[0]  # the hand closes along this line (as the lift test does)
+            line /= np.linalg.norm(line)
+            starts = np.vstack([pos[:1] - (CLOSING_STROKE_M + r) * line, pos[1:] + (CLOSING_STROKE_M + r) * line])
+            heights = signed_distance(starts, result.plane_model.coefficients)
+            assert heights.min() >= r + TABLE_CLEARANCE_M - 1e-9
+            n_checked += 1
+    assert n_checked > 0

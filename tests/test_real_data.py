@@ -51,21 +51,29 @@ def test_osd_each_object_becomes_one_cluster(shared_data, name):
         assert np.mean(owners == np.bincount(owners[owners >= 1]).argmax()) >= 0.9
 
 
+# Reasons that say an object does not fit the gripper: none of its grasps could exist.
+NOT_FITTING = ("too large", "exceeds the gripper's max opening", "too small", "too low", "too thin")
+
+
 @pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "allegro"])
 def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripper_name):
     folder = shared_data / "rgbd" / "uoc_demo"
     gripper = load_gripper(gripper_name)
-    n_ok = n_objects = 0
+    n_ok = n_fitting = 0
+    missed = []
     for frame in UOC_FRAMES:
         scene = load_scene(folder / f"{frame}-depth.png", color=folder / f"{frame}-color.png", intrinsics=folder / "intrinsics.json")
         result = detect(scene, gripper, seed=0)
         assert result.plane is not None
         assert len(result.objects) >= 2
         for obj in result.objects:
-            if not ("too large" in obj.reason or "exceeds the gripper's max opening" in obj.reason):
-                n_objects += 1  # objects that fit the gripper's opening
             if not obj.grasps:
                 assert obj.reason, f"{frame} object {obj.id}: no grasp and no reason"
+            if any(key in obj.reason for key in NOT_FITTING):
+                continue
+            n_fitting += 1
+            if not obj.grasps:
+                missed.append(f"{frame}/{obj.id}: {obj.reason}")
                 continue
             n_ok += 1
             for g in obj.grasps:
@@ -74,7 +82,10 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert_contacts_supported(g, scene.points[obj.indices])
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    assert n_ok >= 0.5 * n_objects  # measured 60 to 87 %; the rest are too small for the apertures (the paper's orange)
+    # Measured: paper-3f 17 of 19 fitting objects, robotiq-2f-85 13 of 15, allegro 18 of 20. The
+    # misses are a bowl whose flat inside bottom joins the table plane and a fragment with no
+    # feasible tuple; the issue asks for every one, so this is not yet met (see the issue note).
+    assert n_ok >= 0.85 * n_fitting, missed
 
 
 def test_single_segmented_object_without_table(shared_data):
