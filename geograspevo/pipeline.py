@@ -117,19 +117,21 @@ def _off_the_rim(positions: np.ndarray, normals: np.ndarray, up: np.ndarray, dro
     return positions - np.outer(on_rim * drop_m, up), normals
 
 
-def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> bool:
-    """Whether every fingertip's closing stroke starts clear of the table.
+def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> np.ndarray:
+    """(G,) whether every fingertip's closing stroke of each of G grasps, (G, K, 3) contacts
+    thumb first, starts clear of the table.
 
     The hand closes along ``c = unit(mean(fingers) - thumb)``: the thumb from
     ``CLOSING_STROKE_M`` plus a tip radius behind its contact along ``+c``, the fingers along
     ``-c`` (the harness's ``execute_grasp`` and the lift test close the same way). The ranking
     checks each thumb-finger line; the mean line of an uneven finger spread tilts a little more.
     """
-    c = positions[1:].mean(axis=0) - positions[0]
-    c /= max(np.linalg.norm(c), 1e-12)
+    c = positions[:, 1:].mean(axis=1) - positions[:, 0]
+    c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
     back = CLOSING_STROKE_M + radius
-    starts = np.vstack([positions[:1] - back * c, positions[1:] + back * c])
-    return bool(table_clear(starts, plane, radius).all())
+    starts = np.concatenate([positions[:, :1] - back * c[:, None], positions[:, 1:] + back * c[:, None]], axis=1)
+    g, k, _ = starts.shape
+    return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
 
 
 def grasp_object(
@@ -236,6 +238,19 @@ def grasp_object(
     found.sort(key=lambda item: item[:4])
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
     positions = [features.points[np.r_[item[2], item[4].fingers[item[3]]]] for item in found]
+    if plane is not None and not params.keep_colliding:  # the hand's closing strokes must start clear of the table
+        stacked = np.stack(positions)
+        flat_idx = np.stack([np.r_[item[2], item[4].fingers[item[3]]] for item in found])
+        on_rim = features.normals[flat_idx] @ up_vec > RIM_NORMAL_UP_COS  # contacts _off_the_rim will move down
+        stacked = stacked - (on_rim * params.object.rim_drop_m)[:, :, None] * up_vec
+        clear = _strokes_clear(stacked, plane, 0.5 * gripper.tip_size_m)
+        rejected["table"] += int((~clear).sum())
+        found = [item for item, ok in zip(found, clear) if ok]
+        positions = [p for p, ok in zip(positions, clear) if ok]
+        if not found:
+            return ObjectResult(
+                status="no_grasp", reason="every grasp's fingertip stroke would start in the table", grasps=(), rejected=rejected, **common
+            )
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
     kept = _nms(positions, gripper.tip_size_m, pool)
@@ -256,14 +271,13 @@ def grasp_object(
             if pose.approach @ up_vec > 1e-6:
                 rejected["approach"] += 1
                 continue
-            if plane is not None and not params.keep_colliding and not _strokes_clear(pos, plane, 0.5 * gripper.tip_size_m):
-                rejected["table"] += 1
-                continue
             collision_free = True
             if params.keep_colliding:
                 masks = side_masks[id(side)]
                 sets = [side.thumb, *side.fingers]
                 collision_free = all(bool(m[np.searchsorted(s_, v)]) for m, s_, v in zip(masks, sets, idx))
+                if plane is not None:
+                    collision_free = collision_free and bool(_strokes_clear(pos[None], plane, 0.5 * gripper.tip_size_m)[0])
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
             observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
             candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
