@@ -163,6 +163,13 @@ class LiftParams:
         Newton solver tolerance.
     noslip_iterations : int
         MuJoCo's no-slip post-solver iterations (0: off).
+    decompose_pieces : int
+        The object is cut across its principal axis into this many slabs, each simulated as its
+        own convex hull (1: the whole object's hull). Used only when the pieces fill less than
+        ``decompose_max_fill`` of the whole hull, i.e. when the object is markedly concave.
+    decompose_max_fill : float
+        The pieces replace the whole hull when their volumes add up to less than this fraction
+        of it (a can or a box fills about 1).
     """
 
     density_kg_m3: float = 500.0
@@ -198,6 +205,8 @@ class LiftParams:
     solver_iterations: int = 100
     solver_tolerance: float = 1e-8
     noslip_iterations: int = 0
+    decompose_pieces: int = 8
+    decompose_max_fill: float = 0.9
 
     def __post_init__(self) -> None:
         positive = (
@@ -219,7 +228,8 @@ class LiftParams:
             _check_number("torsional_friction_m", self.torsional_friction_m)
         _check_number("stall_speed_fraction", self.stall_speed_fraction, open_low=True, high=1.0)
         _check_number("success_rise_fraction", self.success_rise_fraction, open_low=True, high=1.0)
-        for key, low in (("check_every_steps", 1), ("solver_iterations", 1), ("noslip_iterations", 0)):
+        _check_number("decompose_max_fill", self.decompose_max_fill, open_low=True, high=1.0)
+        for key, low in (("check_every_steps", 1), ("solver_iterations", 1), ("noslip_iterations", 0), ("decompose_pieces", 1)):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise ConfigError(f"lift.{key}: expected an integer >= {low}, got {value!r}")
@@ -389,6 +399,53 @@ def _mass_properties(hull: _Hull, density: float) -> tuple[float, np.ndarray, np
     return float(mass), centroid + ref, np.trace(cov) * np.eye(3) - cov
 
 
+def _slab_pieces(vertices: np.ndarray, triangles: np.ndarray, n_pieces: int, source: str) -> list[_Hull]:
+    """Cut a mesh across its principal axis into ``n_pieces`` slabs and take each slab's hull.
+
+    A slab holds the vertices between its two cut planes and the points where mesh edges cross
+    them, so neighbouring pieces share their cut section: no gap between them, no overlap. A
+    curved object (a banana) becomes a chain of convex pieces that follows it instead of one
+    hull that fills the inside of its curve.
+    """
+    centred = vertices - vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    s = centred @ vt[0]
+    cuts = np.linspace(s.min(), s.max(), n_pieces + 1)
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1), axis=0)
+    sa, sb = s[edges[:, 0]], s[edges[:, 1]]
+    sections = [np.zeros((0, 3))]
+    for c in cuts[1:-1]:
+        cross = (sa - c) * (sb - c) < 0
+        t = (c - sa[cross]) / (sb[cross] - sa[cross])
+        a, b = vertices[edges[cross, 0]], vertices[edges[cross, 1]]
+        sections.append(a + t[:, None] * (b - a))
+    sections.append(np.zeros((0, 3)))
+    pieces = []
+    for k in range(n_pieces):
+        inside = (s >= cuts[k]) & (s <= cuts[k + 1])
+        points = np.vstack([vertices[inside], sections[k], sections[k + 1]])
+        if points.shape[0] < 4:
+            continue
+        try:
+            pieces.append(_convex_hull(points, f"{source} piece {k}"))
+        except GeometryError:
+            continue  # a flat sliver at an end: nothing to simulate
+    return pieces
+
+
+def _object_shape(vertices: np.ndarray, triangles: np.ndarray, params: "LiftParams") -> tuple[_Hull, tuple[_Hull, ...]]:
+    """The object's convex hull, and its collision shape: the hull, or slab pieces (whose union
+    has the same hull) when the object is markedly concave."""
+    hull = _convex_hull(vertices, "object")
+    if params.decompose_pieces <= 1:
+        return hull, (hull,)
+    pieces = _slab_pieces(vertices, triangles, params.decompose_pieces, "object")
+    volume = lambda h: _mass_properties(h, 1.0)[0]  # noqa: E731
+    if not pieces or sum(volume(h) for h in pieces) >= params.decompose_max_fill * volume(hull):
+        return hull, (hull,)
+    return hull, tuple(pieces)
+
+
 def _chord(equations: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> tuple[float, float] | None:
     """Interval ``[t_in, t_out]`` of the line ``origin + t direction`` inside a convex hull, or None."""
     a = equations[:, :3] @ direction
@@ -459,7 +516,7 @@ def _check_positive(value: Any, name: str) -> float:
 class _Setup:
     """The test's geometry in the table frame: the object, the obstacles and the fingertips' lines."""
 
-    obj: _Hull
+    pieces: tuple[_Hull, ...]  # the object's collision shape: its hull, or convex slab pieces
     mass: float
     com: np.ndarray  # (3,)
     inertia: np.ndarray  # (3, 3) about the centre of mass
@@ -488,9 +545,10 @@ def _setup(vertices_cam, triangles, plane_cam, contacts, tip_size_mm, params, fr
 
     cam2table = _cam2table(plane, vertices.mean(axis=0))
     to_table = lambda p: p @ cam2table[:3, :3].T + cam2table[:3, 3]  # noqa: E731
-    obj = _convex_hull(to_table(vertices), "object")
+    hull, pieces = _object_shape(to_table(vertices), np.asarray(triangles, dtype=np.int64), params)
     others = tuple(_convex_hull(to_table(v), f"other_objects[{k}]") for k, v in enumerate(others_cam))
-    mass, com, inertia = _mass_properties(obj, params.density_kg_m3)
+    # Mass from the whole hull, as synth.stable_poses assumes: the scene's resting pose stays at rest.
+    mass, com, inertia = _mass_properties(hull, params.density_kg_m3)
 
     tips = to_table(tips_cam)
     closing = tips[1:].mean(axis=0) - tips[0]
@@ -501,7 +559,7 @@ def _setup(vertices_cam, triangles, plane_cam, contacts, tip_size_mm, params, fr
     n_fingers = tips.shape[0] - 1
     directions = np.vstack([closing, np.tile(-closing, (n_fingers, 1))])
     return _Setup(
-        obj=obj,
+        pieces=pieces,
         mass=mass,
         com=com,
         inertia=inertia,
@@ -513,6 +571,10 @@ def _setup(vertices_cam, triangles, plane_cam, contacts, tip_size_mm, params, fr
         radius=radius,
         friction=(mu, float(torsion), float(params.rolling_friction_m)),
     )
+
+
+def _object_geom_name(k: int) -> str:
+    return "object" if k == 0 else f"object{k}"
 
 
 def _fmt(values: Any) -> str:
@@ -527,12 +589,16 @@ def _model_xml(setup: _Setup, params: LiftParams) -> str:
     they touch everything but each other. The fingertips' priority makes their friction and
     condim the ones of their contacts.
     """
-    obj, inertia, friction = setup.obj, setup.inertia, setup.friction
+    inertia, friction = setup.inertia, setup.friction
     condim = 6 if friction[2] > 0 else 4
     inertia_six = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
-    faces = " ".join(str(int(i)) for i in obj.faces.ravel())
-    assets = [f'<mesh name="object" vertex="{_fmt(obj.points)}" face="{faces}"/>']
     surface = f'friction="{params.table_friction:.12g} 0 0"'
+    assets, object_geoms = [], []
+    for k, piece in enumerate(setup.pieces):
+        name = _object_geom_name(k)
+        faces = " ".join(str(int(i)) for i in piece.faces.ravel())
+        assets.append(f'<mesh name="{name}" vertex="{_fmt(piece.points)}" face="{faces}"/>')
+        object_geoms.append(f'<geom name="{name}" type="mesh" mesh="{name}" {surface}/>')
     statics = []
     for k, hull in enumerate(setup.others):
         assets.append(f'<mesh name="other{k}" vertex="{_fmt(hull.points)}"/>')
@@ -565,7 +631,7 @@ def _model_xml(setup: _Setup, params: LiftParams) -> str:
         f"{''.join(statics)}"
         '<body name="object"><freejoint/>'
         f'<inertial pos="{_fmt(setup.com)}" mass="{setup.mass:.12g}" fullinertia="{_fmt(inertia_six)}"/>'
-        f'<geom name="object" type="mesh" mesh="object" {surface}/>'
+        f"{''.join(object_geoms)}"
         "</body>"
         '<body name="hand" gravcomp="1"><joint name="lift" type="slide" axis="0 0 1"/>'
         f'<inertial pos="0 0 0" mass="{params.hand_mass_kg:.12g}" diaginertia="0.01 0.01 0.01"/>'
@@ -582,7 +648,7 @@ _TIP, _OBJECT, _OTHER, _TABLE = 0, 1, 2, 3  # kinds of geom
 class _Sim:
     """The compiled model and its data, with the ids and the queries the test needs."""
 
-    def __init__(self, mujoco, xml: str, n_tips: int, n_others: int):
+    def __init__(self, mujoco, xml: str, n_tips: int, n_others: int, n_pieces: int = 1):
         self.mj = mujoco
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
@@ -598,7 +664,8 @@ class _Sim:
         self._kind_of = [_TIP] * self.model.ngeom
         for i, g in enumerate(tip_geoms):
             self._tip_of[g] = i
-        self._kind_of[name(geom, "object")] = _OBJECT
+        for k in range(n_pieces):
+            self._kind_of[name(geom, _object_geom_name(k))] = _OBJECT
         self._kind_of[name(geom, "table")] = _TABLE
         for k in range(n_others):
             self._kind_of[name(geom, f"other{k}")] = _OTHER
@@ -676,7 +743,8 @@ def _start_guards(setup: _Setup, sim: _Sim, params: LiftParams) -> tuple[str, st
             return reason, f"{_tip_name(deepest)} starts {1000 * depth[deepest][kind]:.1f} mm inside {what}"
     reach = params.start_m + setup.radius  # where each planned contact is, along its tip's line from the start
     for i, (start, direction) in enumerate(zip(setup.starts, setup.directions)):
-        chord = _chord(setup.obj.equations, start, direction)
+        chords = [c for c in (_chord(h.equations, start, direction) for h in setup.pieces) if c is not None]
+        chord = min(chords) if chords else None  # the piece the line enters first
         if chord is not None and chord[0] > 0 and reach > 0.5 * (chord[0] + chord[1]):
             return (
                 "wrong_side",
@@ -704,8 +772,11 @@ def _centre_inside(setup: _Setup, sim: _Sim) -> int | None:
     """
     rot, pos = sim.object_pose()
     local = (sim.tip_centres() - pos) @ rot  # the object frame: the table frame at t = 0
-    eq = setup.obj.equations
-    inside = np.flatnonzero((local @ eq[:, :3].T + eq[:, 3]).max(axis=1) < 0)
+    inside = np.zeros(local.shape[0], dtype=bool)
+    for piece in setup.pieces:
+        eq = piece.equations
+        inside |= (local @ eq[:, :3].T + eq[:, 3]).max(axis=1) < 0
+    inside = np.flatnonzero(inside)
     return int(inside[0]) if inside.size else None
 
 
@@ -849,7 +920,7 @@ def lift_test(
     setup = _setup(
         object_vertices_cam, object_triangles, table_plane_cam, contacts, tip_size_mm, params, friction, other_objects
     )
-    sim = _Sim(mujoco, _model_xml(setup, params), setup.starts.shape[0], len(setup.others))
+    sim = _Sim(mujoco, _model_xml(setup, params), setup.starts.shape[0], len(setup.others), len(setup.pieces))
     guard = _start_guards(setup, sim, params)
     values = {"reason": guard[0], "detail": guard[1]} if guard else _simulate(setup, sim, params)
     result = LiftOutcome(

@@ -397,3 +397,57 @@ def test_ycb_outcome_is_deterministic(ycb_grasps):
     scene, contacts, _, t2c = cases[0]
     jitter = contacts + [[0.0, 0.0, 0.004], [0.0, 0.0, -0.003]]  # an off-centre grasp, not a trivial one
     assert _lift(scene, jitter, t2c, gripper) == _lift(scene, jitter, t2c, gripper)
+
+
+# --------------------------------------------------------------------------- concave objects
+
+
+def _arc_tube(radius=0.08, tube=0.018, angle_deg=100.0, n_around=24, n_along=40):
+    """A banana-like tube bent along an arc in the table plane, resting on z = 0; the arc's
+    centre is the origin and its middle lies on +y."""
+    half = np.radians(angle_deg) / 2
+    phi = np.linspace(np.pi / 2 - half, np.pi / 2 + half, n_along)
+    psi = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ring = []
+    for p in phi:
+        centre = np.array([radius * np.cos(p), radius * np.sin(p), tube])
+        out = np.array([np.cos(p), np.sin(p), 0.0])
+        ring.append(centre + tube * (np.cos(psi)[:, None] * out + np.sin(psi)[:, None] * np.array([0, 0, 1.0])))
+    v = np.vstack(ring)
+    tris = []
+    for i in range(n_along - 1):
+        for j in range(n_around):
+            a, b = i * n_around + j, i * n_around + (j + 1) % n_around
+            c, d = a + n_around, b + n_around
+            tris += [(a, b, c), (b, d, c)]
+    caps = [np.arange(n_around), np.arange(n_around) + (n_along - 1) * n_around]
+    for cap in caps:  # fan caps so the tube is closed
+        tris += [(cap[0], cap[k], cap[k + 1]) for k in range(1, n_around - 1)]
+    return v, np.array(tris)
+
+
+def test_convex_objects_keep_their_hull_concave_ones_are_cut_into_pieces():
+    from geograspevo.lift import _object_shape
+
+    v, t = _box()
+    hull, pieces = _object_shape(v, t, LiftParams())
+    assert len(pieces) == 1 and pieces[0] is hull
+    v, t = _arc_tube()
+    hull, pieces = _object_shape(v, t, LiftParams())
+    assert len(pieces) >= 6
+    fill = sum(_mass_properties(p, 1.0)[0] for p in pieces) / _mass_properties(hull, 1.0)[0]
+    assert fill < 0.8  # the hull fills the inside of the curve; the pieces follow the tube
+    _, single = _object_shape(v, t, LiftParams(decompose_pieces=1))
+    assert len(single) == 1
+
+
+def test_grasp_across_a_curved_object_meets_its_surface_not_its_hull():
+    v, t = _arc_tube(angle_deg=180.0)  # a half ring: its hull fills the half disc inside it
+    r, tube = 0.08, 0.018
+    # Across the tube at the arc's middle, at mid-height: the outer and the inner surface. Seen as
+    # one hull, the inner fingertip would start inside the hull that fills the curve.
+    contacts = np.array([[0.0, r + tube, tube], [0.0, r - tube, tube]])
+    pieces = lift_test(v, t, PLANE, contacts, TIP_MM)
+    assert pieces.success, pieces
+    hull_only = lift_test(v, t, PLANE, contacts, TIP_MM, LiftParams(decompose_pieces=1))
+    assert not hull_only.success and hull_only.reason == "start_inside", hull_only
