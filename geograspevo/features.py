@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .geometry import ball_covariances, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "with_outline", "outline_points"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "with_outline", "outline_points"]
 
 log = logging.getLogger(__name__)
 
@@ -490,6 +490,11 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
     across the line of sight first, so that both initial points are on the visible outline,
     then across the footprint's sides.
     """
+    return list(_built_frames(features, _closings(features), params))
+
+
+def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The ``(axis, closing)`` pairs of :func:`grasp_frames`, preferred first."""
     a, up = features.major_axis, features.up
     if not features.upright:
         primary = np.cross(up, a)
@@ -509,12 +514,23 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
         footprint = [c for c in footprint if abs(c @ primary) <= 0.999]
         ordered = footprint + [primary] if fill >= BOX_FOOTPRINT_FILL else [primary] + footprint
         closings = [(a, c) for c in ordered]
-    frames = []
+    return closings
+
+
+def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
+    """The frames of ``(axis, closing)`` pairs, built one at a time (the first is "primary")."""
+    first = True
     for axis, closing in closings:
-        frame = _frame(features, axis, closing, "secondary" if frames else "primary", params)
+        frame = _frame(features, axis, closing, "primary" if first else "secondary", params)
         if frame is not None:
-            frames.append(frame)
-    return frames
+            first = False
+            yield frame
+
+
+def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()):
+    """:func:`grasp_frames` one at a time: a frame's outline (and completion) is computed only
+    when it is asked for, so a search that succeeds with the first frame never builds the rest."""
+    return _built_frames(features, _closings(features), params)
 
 
 def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:

@@ -15,7 +15,7 @@ from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, objects_clear, table_clear, tip_centres
 from .errors import GeometryError
-from .features import grasp_frames, object_features, with_outline
+from .features import iter_grasp_frames, object_features, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -156,7 +156,7 @@ def grasp_object(
     timer = timer or _Timer()
     with timer("features"):
         features = object_features(cloud, up, gripper.tip_size_mm, params.object)
-        frames = grasp_frames(features, params.object)
+        frames = iter_grasp_frames(features, params.object)  # built as the search asks for them
     extent = float(np.linalg.norm(cloud.max(axis=0) - cloud.min(axis=0)))
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
@@ -173,8 +173,12 @@ def grasp_object(
                 f"a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up and "
                 f"{params.object.rim_drop_m * 1000:.1f} mm below the rim"
             )
-            frames = []
-    for frame in frames:
+            frames = iter(())
+    while True:
+        with timer("features"):
+            frame = next(frames, None)
+        if frame is None:
+            break
         if frame.width > gripper.max_opening_m:
             reasons.append(
                 f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m"
