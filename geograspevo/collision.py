@@ -4,17 +4,22 @@ from __future__ import annotations
 
 import itertools
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .plane import signed_distance
 
-__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear"]
+__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "hidden_by_others", "outside_view"]
 
 CLOSING_STROKE_M = 0.04  # a fingertip closes from this far outside its contact; the whole stroke must clear the table
 TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
+
+
+OCCLUSION_ANGLE_RAD = 0.006  # a point's line of sight: scene points within this angle of it (about 5 mm at 0.8 m)
+OCCLUSION_TOLERANCE_M = 0.01  # an occluder is at least this much nearer to the camera than the point
+VIEW_MARGIN_PX = 2.0  # a point projecting this close to the image border or beyond it was not seen
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,6 +34,7 @@ class Obstacles:
     points: np.ndarray
     owner: np.ndarray
     tree: cKDTree | None
+    cache: dict = field(default_factory=dict, repr=False)  # the lines-of-sight index, built on first use
 
     @classmethod
     def build(cls, plane: np.ndarray | None, points: np.ndarray, owner: np.ndarray) -> "Obstacles":
@@ -68,3 +74,52 @@ def objects_clear(centres: np.ndarray, radius: float, obstacles: Obstacles, obje
     foreign = (obstacles.owner[flat] != object_id).astype(np.float64)
     rows = np.repeat(np.arange(len(hits)), counts)
     return np.bincount(rows, weights=foreign, minlength=len(hits)) == 0
+
+
+def _sight_index(obstacles: Obstacles) -> tuple[cKDTree, np.ndarray] | None:
+    if "sight" not in obstacles.cache:
+        rng = np.linalg.norm(obstacles.points, axis=1)
+        ok = rng > 0
+        obstacles.cache["sight"] = (
+            (cKDTree(obstacles.points[ok] / rng[ok, None]), rng[ok], obstacles.owner[ok]) if ok.any() else None
+        )
+    return obstacles.cache["sight"]
+
+
+def hidden_by_others(points: np.ndarray, obstacles: Obstacles, object_id: int, neighbours: int = 16) -> np.ndarray:
+    """(K,) True where another object hides a point from the camera at the origin.
+
+    Such a point lies in space the camera could not see: the object may go on there behind its
+    occluder (one view shows only the part of an occluded object that sticks out), so a
+    fingertip planned to start there may start inside it. A scene point of another object (or
+    of no object) within ``OCCLUSION_ANGLE_RAD`` of the point's line of sight and
+    ``OCCLUSION_TOLERANCE_M`` nearer to the camera hides it. The object's own points do not:
+    its own unseen side is what the completion models.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    index = _sight_index(obstacles) if obstacles.points.shape[0] else None
+    if index is None or points.shape[0] == 0:
+        return np.zeros(points.shape[0], dtype=bool)
+    tree, rng, owner = index
+    q_rng = np.linalg.norm(points, axis=1)
+    k = min(neighbours, rng.size)
+    dist, idx = tree.query(points / np.maximum(q_rng, 1e-12)[:, None], k=k, distance_upper_bound=OCCLUSION_ANGLE_RAD)
+    dist, idx = dist.reshape(points.shape[0], k), idx.reshape(points.shape[0], k)
+    hit = np.isfinite(dist)
+    safe = np.minimum(idx, rng.size - 1)
+    occluder = hit & (owner[safe] != object_id) & (rng[safe] < q_rng[:, None] - OCCLUSION_TOLERANCE_M)
+    return occluder.any(axis=1)
+
+
+def outside_view(points: np.ndarray, intrinsics) -> np.ndarray:
+    """(K,) True where a point (camera frame) projects outside the image, within
+    ``VIEW_MARGIN_PX`` of its border, or lies behind the camera: space the camera did not see,
+    where an object cut by the image border may go on."""
+    points = np.asarray(points, dtype=np.float64)
+    z = points[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = intrinsics.fx * points[:, 0] / z + intrinsics.cx
+        v = intrinsics.fy * points[:, 1] / z + intrinsics.cy
+    m = VIEW_MARGIN_PX
+    inside = (z > 0) & (u >= m - 0.5) & (u <= intrinsics.width - 0.5 - m) & (v >= m - 0.5) & (v <= intrinsics.height - 0.5 - m)
+    return ~inside

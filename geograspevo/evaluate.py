@@ -425,8 +425,9 @@ def evaluate_scenes(
                         obj = res.objects[j]
                         if name == "random-antipodal":
                             feats = obj.debug.features
-                            if feats is not None:
-                                contacts = random_antipodal(feats.points, feats.normals, spec, rng, params.random_tries)
+                            if feats is not None:  # observed points only, not the completed ones
+                                seen = ~feats.predicted if feats.predicted is not None else np.ones(feats.n_voxels, dtype=bool)
+                                contacts = random_antipodal(feats.points[seen], feats.normals[seen], spec, rng, params.random_tries)
                         elif obj.grasps:
                             contacts = np.array([c.position for c in obj.grasps[0].contacts])
                             row["score"] = obj.grasps[0].score

@@ -81,6 +81,7 @@ class ObjectParams:
     max_candidates: int = 64  # per finger and side, the nearest to the seed are kept
     outline_depth_m: float = 0.003  # candidates lie within this of their slab's extreme along the closing line
     closing_tilt_max_deg: float = 10.0
+    check_occluders: bool = False  # also drop grasps whose fingertip strokes start behind another object (docs/algorithm.md)
     complete_hidden_side: bool = True  # mirror the seen side's outline onto the unseen side (docs/algorithm.md)
     symmetry_band_m: float = 0.003  # the symmetry plane passes through the middle of the points this close to the top
     shadow_tolerance_m: float = 0.003  # a completed point must lie this far behind the observed surface

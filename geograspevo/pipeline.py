@@ -13,7 +13,7 @@ import numpy as np
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
-from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, objects_clear, table_clear, tip_centres
+from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
 from .errors import GeometryError
 from .features import iter_grasp_frames, object_features, with_outline
 from .filtering import band_pass
@@ -117,21 +117,31 @@ def _off_the_rim(positions: np.ndarray, normals: np.ndarray, up: np.ndarray, dro
     return positions - np.outer(on_rim * drop_m, up), normals
 
 
-def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> np.ndarray:
-    """(G,) whether every fingertip's closing stroke of each of G grasps, (G, K, 3) contacts
-    thumb first, starts clear of the table.
+def _stroke_starts(positions: np.ndarray, radius: float) -> np.ndarray:
+    """(G, K, 3) fingertip centres at the start of each closing stroke of G grasps (G, K, 3).
 
     The hand closes along ``c = unit(mean(fingers) - thumb)``: the thumb from
     ``CLOSING_STROKE_M`` plus a tip radius behind its contact along ``+c``, the fingers along
-    ``-c`` (the harness's ``execute_grasp`` and the lift test close the same way). The ranking
-    checks each thumb-finger line; the mean line of an uneven finger spread tilts a little more.
+    ``-c`` (the harness's ``execute_grasp`` and the lift test close the same way).
     """
     c = positions[:, 1:].mean(axis=1) - positions[:, 0]
     c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
     back = CLOSING_STROKE_M + radius
-    starts = np.concatenate([positions[:, :1] - back * c[:, None], positions[:, 1:] + back * c[:, None]], axis=1)
+    return np.concatenate([positions[:, :1] - back * c[:, None], positions[:, 1:] + back * c[:, None]], axis=1)
+
+
+def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> np.ndarray:
+    """(G,) whether every fingertip's closing stroke of each of G grasps, (G, K, 3) contacts
+    thumb first, starts clear of the table (:func:`_stroke_starts`). The ranking checks each
+    thumb-finger line; the mean line of an uneven finger spread tilts a little more."""
+    starts = _stroke_starts(positions, radius)
     g, k, _ = starts.shape
     return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
+
+
+def _camera_outside(features) -> bool:
+    """A camera-frame cloud: the camera (the origin) lies well outside the object."""
+    return float(np.linalg.norm(features.centroid)) > 1.5 * float(np.linalg.norm(features.points - features.centroid, axis=1).max())
 
 
 def grasp_object(
@@ -144,11 +154,13 @@ def grasp_object(
     timer: _Timer | None = None,
     plane: np.ndarray | None = None,
     obstacles: Obstacles | None = None,
+    intrinsics=None,
 ) -> ObjectResult:
     """Features, candidates, checks, ranking, pose and quality of one object cluster of (K, 3) points (m).
 
     ``plane`` (4,) and ``obstacles`` enable the fingertip checks against the table and the other
-    objects. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
+    objects; ``obstacles`` and the camera's ``intrinsics`` (an :class:`io.Intrinsics`) the check
+    that fingertips start in space the camera saw. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
     thumbs, non-maximum suppressed), or status ``"no_grasp"`` and the reason.
     """
     from .quality import QualityParams, grasp_quality, torque_scale
@@ -161,7 +173,7 @@ def grasp_object(
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
     reasons: list[str] = []
-    rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0}
+    rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0, "occluded": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
     if plane is not None and not params.keep_colliding:
@@ -254,6 +266,27 @@ def grasp_object(
         if not found:
             return ObjectResult(
                 status="no_grasp", reason="every grasp's fingertip stroke would start in the table", grasps=(), rejected=rejected, **common
+            )
+    if (obstacles is not None or intrinsics is not None) and not params.keep_colliding and _camera_outside(features):
+        # Fingertips must start where the camera saw free space or the object's own shadow: not
+        # behind another object or outside the image, where this one may go on unseen.
+        stacked = np.stack(positions)
+        starts = _stroke_starts(stacked, 0.5 * gripper.tip_size_m).reshape(-1, 3)
+        hidden = np.zeros(starts.shape[0], dtype=bool)
+        if obstacles is not None and params.object.check_occluders:
+            hidden |= hidden_by_others(starts, obstacles, object_id)
+        if intrinsics is not None:
+            hidden |= outside_view(starts, intrinsics)
+        visible = ~hidden.reshape(stacked.shape[0], -1).any(axis=1)
+        rejected["occluded"] = int((~visible).sum())
+        found = [item for item, ok in zip(found, visible) if ok]
+        positions = [p for p, ok in zip(positions, visible) if ok]
+        if not found:
+            return ObjectResult(
+                status="no_grasp",
+                reason="every grasp's fingertip would start in space the camera did not see "
+                "(behind another object or outside the image), where this object may go on",
+                grasps=(), rejected=rejected, **common,
             )
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
@@ -409,7 +442,7 @@ def detect(
             continue
         result = grasp_object(
             cloud, up, gripper, weights, params, object_id, timer,
-            plane=plane.coefficients if plane is not None else None, obstacles=obstacles,
+            plane=plane.coefficients if plane is not None else None, obstacles=obstacles, intrinsics=scene.intrinsics,
         )
         objects.append(dataclasses.replace(result, indices=idx))
     if n_off_table:

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import numpy as np
@@ -117,3 +118,29 @@ def test_fingertip_strokes_start_above_the_table(scene_and_labels, gripper_name)
             assert heights.min() >= r + TABLE_CLEARANCE_M - 1e-9
             n_checked += 1
     assert n_checked > 0
+
+
+def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
+    """A frame cropped so that an object runs out of the image: no stroke may start outside it."""
+    from geograspevo.collision import outside_view
+    from geograspevo.io import scene_from_depth
+    from geograspevo.pipeline import _stroke_starts
+
+    folder = SAMPLES / "synthetic_tabletop"
+    full = load_scene(folder / "depth.png", intrinsics=folder / "intrinsics.json")
+    k = full.intrinsics
+    depth = np.zeros((k.height, k.width))
+    depth.reshape(-1)[full.pixels] = full.points[:, 2]
+    gripper = load_gripper("paper-3f")
+    checked = 0
+    for cut in (150, 250, 330):  # columns removed on the left
+        cropped = np.ascontiguousarray(depth[:, cut:])
+        intr = dataclasses.replace(k, width=cropped.shape[1], cx=k.cx - cut)
+        scene = scene_from_depth(cropped, intr)
+        result = detect(scene, gripper, seed=0)
+        for obj in result.objects:
+            for g in obj.grasps:
+                pos = np.array([[c.position for c in g.contacts]])
+                assert not outside_view(_stroke_starts(pos, 0.5 * gripper.tip_size_m)[0], intr).any()
+                checked += 1
+    assert checked > 0

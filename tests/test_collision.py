@@ -1,0 +1,70 @@
+"""Fingertip checks: the table, other objects, and space the camera did not see."""
+
+import numpy as np
+
+from geograspevo.collision import (
+    OCCLUSION_TOLERANCE_M,
+    TABLE_CLEARANCE_M,
+    Obstacles,
+    hidden_by_others,
+    objects_clear,
+    outside_view,
+    table_clear,
+    tip_centres,
+)
+from geograspevo.io import Intrinsics
+
+PLANE = np.array([0.0, 0.0, 1.0, 0.0])  # z = 0, normal up
+
+
+def test_tip_centres_sit_behind_their_contacts():
+    p = np.array([[0.0, 0.0, 0.05]])
+    closing = np.array([1.0, 0.0, 0.0])
+    np.testing.assert_allclose(tip_centres(p, closing, 0.01, is_thumb=True), [[-0.01, 0, 0.05]])
+    np.testing.assert_allclose(tip_centres(p, closing, 0.01, is_thumb=False), [[0.01, 0, 0.05]])
+
+
+def test_table_clearance():
+    r = 0.01
+    centres = np.array([[0, 0, r + TABLE_CLEARANCE_M + 1e-6], [0, 0, r + TABLE_CLEARANCE_M - 1e-4], [0, 0, r]])
+    np.testing.assert_array_equal(table_clear(centres, PLANE, r), [True, False, False])
+    assert table_clear(centres, None, r).all()  # no table, nothing to hit
+
+
+def test_objects_clear_ignores_the_object_itself():
+    pts = np.array([[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]])
+    obstacles = Obstacles.build(None, pts, np.array([0, 1]))
+    centres = np.array([[0.0, 0.0, 0.505], [0.1, 0.0, 0.505]])
+    np.testing.assert_array_equal(objects_clear(centres, 0.01, obstacles, object_id=0), [True, False])
+
+
+def _wall(owner: int, z: float, half: float = 0.05, step: float = 0.002):
+    g = np.arange(-half, half + 1e-9, step)
+    xx, yy = np.meshgrid(g, g)
+    pts = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, z)]
+    return pts, np.full(pts.shape[0], owner)
+
+
+def test_points_behind_another_object_are_hidden_not_behind_the_object_itself():
+    own, own_id = _wall(0, 0.6)  # the object: a patch 0.6 m in front of the camera
+    other, other_id = _wall(1, 0.5)
+    other[:, 0] += 0.2  # another object, to the side and nearer
+    obstacles = Obstacles.build(None, np.vstack([own, other]), np.r_[own_id, other_id])
+    q = np.array([
+        [0.0, 0.0, 0.65],  # behind the object itself: its own shadow, not hidden by others
+        [0.24, 0.0, 0.65],  # behind the other object (its line of sight crosses it at z = 0.5)
+        [0.24 * 0.5 / 0.65 * 1.0, 0.0, 0.5 + OCCLUSION_TOLERANCE_M / 2],  # just behind it: within the tolerance
+        [0.5, 0.0, 0.65],  # seen free: nothing on its line of sight
+    ])
+    np.testing.assert_array_equal(hidden_by_others(q, obstacles, object_id=0), [False, True, False, False])
+
+
+def test_points_outside_the_image_were_not_seen():
+    k = Intrinsics(width=640, height=480, fx=500.0, fy=500.0, cx=319.5, cy=239.5)
+    q = np.array([
+        [0.0, 0.0, 0.8],  # the image centre
+        [0.8 * 330 / 500, 0.0, 0.8],  # u = 649.5: beyond the right border
+        [0.8 * 318.5 / 500, 0.0, 0.8],  # u = 638: within the 2-pixel margin
+        [0.0, 0.0, -0.2],  # behind the camera
+    ])
+    np.testing.assert_array_equal(outside_view(q, k), [False, True, True, True])
