@@ -63,6 +63,7 @@ OBJECT_ALPHA = 0.6
 STAGE_ALPHA = 0.8  # figure (c): plane and clusters, nearly opaque
 DIM_FACTOR = 0.3  # "not part of this stage": colours scaled by this
 FADE_TO_WHITE = 0.55  # zoomed figures: the surroundings are faded by this much towards white
+RING_INNER_FRACTION = 0.55  # a completed contact's ring: hollow inside this fraction of the disc radius
 TINT_LIGHTEN = 0.35  # zoomed contacts figure: the object colour, lightened by this much towards white
 NEUTRAL_FLOOR = 120.0  # zoomed figures: the object is drawn in greys from this level to white
 OBJECT_COLORS: tuple[Color, ...] = (  # distinct from the table green and from the contact palette
@@ -466,6 +467,15 @@ class _Canvas:
             batches.append(_marks(uv, depth, outline, _disc(radius + OUTLINE_PX, inner=radius)))
         self.marks(batches)
 
+    def rings(self, uv, depth, colors, radius: float, outline: Color | None = OUTLINE) -> None:
+        """Hollow discs: a ring of ``colors`` with a dark edge inside and out."""
+        inner = RING_INNER_FRACTION * radius
+        batches = [_marks(uv, depth, colors, _disc(radius, inner=inner))]
+        if outline is not None:
+            batches.append(_marks(uv, depth, outline, _disc(radius + OUTLINE_PX, inner=radius)))
+            batches.append(_marks(uv, depth, outline, _disc(inner, inner=inner - OUTLINE_PX)))
+        self.marks(batches)
+
     def squares(self, uv, depth, colors, size_px: int) -> None:
         self.marks([_marks(uv, depth, colors, _square(size_px))])
 
@@ -539,7 +549,7 @@ class _Canvas:
         return x0, y0, x0 + width, y0 + height
 
     def legend(self, entries: list[tuple[str, Color, str]], corner: str = "bl") -> None:
-        """A box of (label, colour, kind) rows, kind "disc", "square", "line" or "none", in a corner."""
+        """A box of (label, colour, kind) rows, kind "disc", "ring", "square", "line" or "none", in a corner."""
         if not entries:
             return
         x0, y0, x1, y1 = self.legend_box(entries, corner)
@@ -556,6 +566,8 @@ class _Canvas:
                 self.segments([[cx - swatch / 2 + 2, cy]], [[cx + swatch / 2 - 2, cy]], color)
             elif kind == "square":
                 self.squares([[cx, cy]], 0.0, color, int(swatch * 0.6))
+            elif kind == "ring":
+                self.rings([[cx, cy]], 0.0, color, swatch * 0.3)
             else:
                 self.discs([[cx, cy]], 0.0, color, swatch * 0.3)
             mask = _text_mask(label)
@@ -732,6 +744,7 @@ class _ObjectMarks:
     score: float | None
     contacts: np.ndarray
     collides: bool = False  # the best grasp was kept although marked collision_free: false
+    observed: np.ndarray | None = None  # (K,) bool per contact; False: completed on the unseen side (a ring)
 
 
 @dataclass(frozen=True, eq=False)
@@ -755,11 +768,13 @@ def _summary_from_result(result: DetectResult) -> _Summary:
     for o in result.objects:
         best = o.grasps[0] if o.grasps else None
         contacts = np.array([c.position for c in best.contacts], dtype=np.float64) if best else np.zeros((0, 3))
+        observed = np.array([c.observed for c in best.contacts], dtype=bool) if best else None
         indices = o.indices if o.indices is not None else np.zeros(0, dtype=np.int64)
         objects.append(
             _ObjectMarks(o.id, np.asarray(indices, dtype=np.int64), np.asarray(o.centroid, float), o.status,
                          best.score_normalized if best else None, contacts,
-                         collides=best is not None and getattr(best, "collision_free", True) is False)
+                         collides=best is not None and getattr(best, "collision_free", True) is False,
+                         observed=observed)
         )
     plane = result.plane_inliers if result.plane_inliers is not None else np.zeros(0, dtype=np.int64)
     return _Summary(np.asarray(plane, dtype=np.int64), tuple(objects), _finger_names(result.gripper),
@@ -814,13 +829,15 @@ def _summary_from_dict(result_dict: dict[str, Any], scene: Scene) -> _Summary:
     for j, o in enumerate(objs):
         grasps = o.get("grasps") or []
         best = grasps[0] if grasps else None
-        contacts = np.zeros((0, 3))
+        contacts, observed = np.zeros((0, 3)), None
         if best:
             contacts = np.array([c["position"] for c in best["contacts"]], dtype=np.float64).reshape(-1, 3)
+            observed = np.array([bool(c.get("observed", True)) for c in best["contacts"]], dtype=bool)
         objects.append(
             _ObjectMarks(int(o.get("id", j)), np.flatnonzero(label == j), np.asarray(o["centroid"], float),
                          str(o.get("status", "")), float(best["score_normalized"]) if best else None, contacts,
-                         collides=best is not None and best.get("collision_free", True) is False)
+                         collides=best is not None and best.get("collision_free", True) is False,
+                         observed=observed)
         )
     gripper = result_dict.get("gripper") or {}
     return _Summary(np.flatnonzero(on_plane), tuple(objects), _finger_names(gripper), str(gripper.get("name", "")))
@@ -832,8 +849,9 @@ def _label_text(obj: _ObjectMarks) -> str:
     return f"{obj.id}: NO GRASP"
 
 
-def _draw_grasp(canvas: _Canvas, contacts: np.ndarray, radius: float) -> None:
-    """Contacts as discs (thumb first, fixed palette) and the closing direction thumb -> fingers' centroid."""
+def _draw_grasp(canvas: _Canvas, contacts: np.ndarray, radius: float, observed: np.ndarray | None = None) -> None:
+    """Contacts as discs (thumb first, fixed palette), a contact completed on the unseen side as a
+    ring of its colour, and the closing direction thumb -> fingers' centroid."""
     if contacts.shape[0] == 0:
         return
     uv, depth = canvas.view.project(contacts)
@@ -841,7 +859,10 @@ def _draw_grasp(canvas: _Canvas, contacts: np.ndarray, radius: float) -> None:
         c_uv, _ = canvas.view.project(contacts[1:].mean(axis=0))
         canvas.arrow(uv[0], c_uv[0], LINE_WHITE)
     colors = np.array([_contact_color(k) for k in range(contacts.shape[0])], dtype=np.float64)
-    canvas.discs(uv, depth, colors, radius)
+    seen = np.ones(contacts.shape[0], dtype=bool) if observed is None else np.asarray(observed, dtype=bool)
+    canvas.discs(uv[seen], depth[seen], colors[seen], radius)
+    if (~seen).any():
+        canvas.rings(uv[~seen], depth[~seen], colors[~seen], radius)
 
 
 def _overlap(box: Box, boxes: list[Box]) -> int:
@@ -919,6 +940,8 @@ def _summary_picture(scene: Scene, summary: _Summary) -> np.ndarray:
     n_contacts = max([o.contacts.shape[0] for o in summary.objects] + [len(summary.finger_names)])
     names = list(summary.finger_names) + [f"finger{k}" for k in range(len(summary.finger_names), n_contacts)]
     entries = [(name, _contact_color(k), "disc") for k, name in enumerate(names[:n_contacts])]
+    if any(o.observed is not None and not o.observed.all() for o in summary.objects):
+        entries.append(("unseen side", TEXT_WHITE, "ring"))
     entries.append(("closing", LINE_WHITE, "line"))
     if summary.plane_indices.size:
         entries.append(("table", TABLE_GREEN, "square"))
@@ -933,7 +956,7 @@ def _summary_picture(scene: Scene, summary: _Summary) -> np.ndarray:
             labels.append((_label_text(obj), uv, tuple(int(c) for c in _object_color(obj.id))))
     _place_labels(canvas, labels, contact_boxes + [(4, 4, 4 + tw, 4 + th), canvas.legend_box(entries, corner)])
     for obj in summary.objects:
-        _draw_grasp(canvas, obj.contacts, radius)
+        _draw_grasp(canvas, obj.contacts, radius, obj.observed)
     canvas.text(4, 4, title)
     canvas.legend(entries, corner)
     return canvas.to_uint8()

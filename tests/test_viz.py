@@ -71,6 +71,20 @@ def _grasped(result):
     return objects
 
 
+def _assert_contact_drawn(image: np.ndarray, u: int, v: int, color, observed: bool = True) -> None:
+    """An observed contact is a disc of its colour at its pixel; a completed one a ring around it."""
+    color = np.asarray(color, dtype=np.int64)
+    if observed:
+        assert np.abs(image[v, u] - color).max() <= COLOR_TOL, f"{image[v, u]} at ({u}, {v})"
+        return
+    radius = max(3.0, round(image.shape[0] * viz.CONTACT_RADIUS_FRACTION))
+    du, dv = np.meshgrid(np.arange(-8, 9), np.arange(-8, 9))
+    d = np.hypot(du, dv)
+    ring = (d > viz.RING_INNER_FRACTION * radius + 0.5) & (d < radius - 0.5)
+    vv, uu = np.clip(v + dv[ring], 0, image.shape[0] - 1), np.clip(u + du[ring], 0, image.shape[1] - 1)
+    assert (np.abs(image[vv, uu] - color).max(axis=1) <= COLOR_TOL).mean() > 0.5, f"no ring at ({u}, {v})"
+
+
 def _pixel(points: np.ndarray, intrinsics) -> np.ndarray:
     return np.rint(intrinsics.project(np.atleast_2d(points))).astype(np.int64)
 
@@ -114,11 +128,10 @@ def test_thumb_disc_is_drawn_where_the_thumb_projects(tabletop, tmp_path):
         thumb = obj.grasps[0].contacts[0]
         assert thumb.finger == result.gripper["fingers"][0]
         u, v = _pixel(thumb.position, scene.intrinsics)[0]
-        assert np.abs(image[v, u] - THUMB).max() <= COLOR_TOL, f"object {obj.id}: {image[v, u]} at ({u}, {v})"
+        _assert_contact_drawn(image, u, v, THUMB, thumb.observed)
         for k, contact in enumerate(obj.grasps[0].contacts[1:], start=1):
             fu, fv = _pixel(contact.position, scene.intrinsics)[0]
-            expected = np.array(viz.CONTACT_COLORS[k])
-            assert np.abs(image[fv, fu] - expected).max() <= COLOR_TOL, f"object {obj.id}, {contact.finger}"
+            _assert_contact_drawn(image, fu, fv, viz.CONTACT_COLORS[k], contact.observed)
 
 
 def test_identical_inputs_give_identical_png_bytes(tabletop, tmp_path):
@@ -183,8 +196,9 @@ def test_render_saved_matches_the_json(tabletop, tmp_path):
     assert image.shape == (480, 640, 3)
     for obj in saved["objects"]:
         if obj["grasps"]:
-            u, v = _pixel(obj["grasps"][0]["contacts"][0]["position"], scene.intrinsics)[0]
-            assert np.abs(image[v, u] - THUMB).max() <= COLOR_TOL
+            thumb = obj["grasps"][0]["contacts"][0]
+            u, v = _pixel(thumb["position"], scene.intrinsics)[0]
+            _assert_contact_drawn(image, u, v, THUMB, thumb["observed"])
     viz.render_saved(saved, scene, tmp_path / "again.png")
     assert (tmp_path / "saved.png").read_bytes() == (tmp_path / "again.png").read_bytes()
 
@@ -262,7 +276,7 @@ def test_cloud_without_intrinsics_gives_a_640x480_picture(rng, tmp_path, centre,
         if obj.grasps:
             uv, _ = view.project(np.array(obj.grasps[0].contacts[0].position))
             u, v = np.rint(uv[0]).astype(np.int64)
-            assert np.abs(image[v, u] - THUMB).max() <= COLOR_TOL
+            _assert_contact_drawn(image, u, v, THUMB, obj.grasps[0].contacts[0].observed)
     paths = viz.render_stages(result, tmp_path / "stages")
     assert all(p.exists() for p in paths)
 
@@ -356,7 +370,7 @@ def test_real_rgbd_picture(tmp_path, headless):
     assert image.shape == (scene.intrinsics.height, scene.intrinsics.width, 3)
     for obj in _grasped(result):
         u, v = _pixel(obj.grasps[0].contacts[0].position, scene.intrinsics)[0]
-        assert np.abs(image[v, u] - THUMB).max() <= COLOR_TOL
+        _assert_contact_drawn(image, u, v, THUMB, obj.grasps[0].contacts[0].observed)
 
 
 def test_real_organised_cloud_picture(tmp_path, headless):
@@ -364,3 +378,18 @@ def test_real_organised_cloud_picture(tmp_path, headless):
     result = gge.detect(scene, seed=0)
     viz.render_result(result, tmp_path / "osd.png")
     assert read_png(tmp_path / "osd.png").shape == (480, 640, 3)
+
+
+def test_completed_contacts_are_drawn_as_rings(tmp_path, headless):
+    scene = gge.load_scene(SAMPLE)
+    result = gge.detect(scene, "robotiq-2f-85", seed=0)
+    completed = [(obj, c) for obj in _grasped(result) for c in obj.grasps[0].contacts if not c.observed]
+    assert completed, "the sample has a grasp with a contact on an unseen side"
+    viz.render_result(result, tmp_path / "result.png")
+    image = read_png(tmp_path / "result.png").astype(np.int64)
+    names = list(result.gripper["fingers"])
+    for obj, contact in completed:
+        u, v = _pixel(contact.position, scene.intrinsics)[0]
+        color = viz.CONTACT_COLORS[names.index(contact.finger)]
+        _assert_contact_drawn(image, u, v, color, observed=False)
+        assert np.abs(image[v, u] - np.asarray(color)).max() > COLOR_TOL  # hollow: not a disc
