@@ -139,6 +139,49 @@ def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> n
     return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
 
 
+def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0):
+    """Drop the ranked tuples whose fingertip strokes would start in the table or outside the image
+    (and, with ``check_occluders``, behind another object).
+
+    The hand closes along its mean line (:func:`_stroke_starts`), with rim contacts moved down as
+    :func:`_off_the_rim` will move them. Returns the surviving :class:`TupleScores` (None if none)
+    and, when none survives, why.
+    """
+    occluders = obstacles is not None and params.object.check_occluders
+    if plane is None and intrinsics is None and not occluders:
+        return ts, ""
+    idx = np.c_[ts.thumb, ts.fingers]
+    positions = features.points[idx]
+    up = features.up
+    on_rim = features.normals[idx] @ up > RIM_NORMAL_UP_COS
+    positions = positions - (on_rim * params.object.rim_drop_m)[:, :, None] * up
+    radius = 0.5 * gripper.tip_size_m
+    keep = np.ones(idx.shape[0], dtype=bool)
+    reason = ""
+    if plane is not None:
+        keep = _strokes_clear(positions, plane, radius)
+        rejected["table"] += int((~keep).sum())
+        if not keep.any():
+            reason = "every grasp's fingertip stroke would start in the table"
+    if (intrinsics is not None or occluders) and keep.any() and _camera_outside(features):
+        starts = _stroke_starts(positions[keep], radius).reshape(-1, 3)
+        unseen = np.zeros(starts.shape[0], dtype=bool)
+        if intrinsics is not None:
+            unseen |= outside_view(starts, intrinsics)
+        if occluders:
+            unseen |= hidden_by_others(starts, obstacles, object_id)
+        seen = ~unseen.reshape(-1, idx.shape[1]).any(axis=1)
+        rejected["occluded"] += int((~seen).sum())
+        keep[np.flatnonzero(keep)[~seen]] = False
+        if not keep.any():
+            reason = "every grasp's fingertip stroke would start in space the camera did not see (outside the image), where the object may go on"
+    if not keep.any():
+        return None, reason
+    if keep.all():
+        return ts, ""
+    return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
+
+
 def _camera_outside(features) -> bool:
     """A camera-frame cloud: the camera (the origin) lies well outside the object."""
     return float(np.linalg.norm(features.centroid)) > 1.5 * float(np.linalg.norm(features.points - features.centroid, axis=1).max())
@@ -218,10 +261,15 @@ def grasp_object(
                 rejected["opening"] += _opening_rejections(feats, side, gripper)
             with timer("ranking"):
                 ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
+                stroke_reason = ""
+                if ts is not None and not params.keep_colliding:
+                    ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id)
             frame_sides.append(side)
             frame_scores.append(ts)
             if ts is None:
-                if side.reason:
+                if stroke_reason:
+                    reasons.append(f"{frame.name}: {stroke_reason}")
+                elif side.reason:
                     reasons.append(side.reason)
                 elif not side.complete:
                     what = "the table" if side_counts["table"] and not side_counts["objects"] else (
@@ -254,40 +302,6 @@ def grasp_object(
     found.sort(key=lambda item: item[:4])
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
     positions = [features.points[np.r_[item[2], item[4].fingers[item[3]]]] for item in found]
-    if plane is not None and not params.keep_colliding:  # the hand's closing strokes must start clear of the table
-        stacked = np.stack(positions)
-        flat_idx = np.stack([np.r_[item[2], item[4].fingers[item[3]]] for item in found])
-        on_rim = features.normals[flat_idx] @ up_vec > RIM_NORMAL_UP_COS  # contacts _off_the_rim will move down
-        stacked = stacked - (on_rim * params.object.rim_drop_m)[:, :, None] * up_vec
-        clear = _strokes_clear(stacked, plane, 0.5 * gripper.tip_size_m)
-        rejected["table"] += int((~clear).sum())
-        found = [item for item, ok in zip(found, clear) if ok]
-        positions = [p for p, ok in zip(positions, clear) if ok]
-        if not found:
-            return ObjectResult(
-                status="no_grasp", reason="every grasp's fingertip stroke would start in the table", grasps=(), rejected=rejected, **common
-            )
-    if (obstacles is not None or intrinsics is not None) and not params.keep_colliding and _camera_outside(features):
-        # Fingertips must start where the camera saw free space or the object's own shadow: not
-        # behind another object or outside the image, where this one may go on unseen.
-        stacked = np.stack(positions)
-        starts = _stroke_starts(stacked, 0.5 * gripper.tip_size_m).reshape(-1, 3)
-        hidden = np.zeros(starts.shape[0], dtype=bool)
-        if obstacles is not None and params.object.check_occluders:
-            hidden |= hidden_by_others(starts, obstacles, object_id)
-        if intrinsics is not None:
-            hidden |= outside_view(starts, intrinsics)
-        visible = ~hidden.reshape(stacked.shape[0], -1).any(axis=1)
-        rejected["occluded"] = int((~visible).sum())
-        found = [item for item, ok in zip(found, visible) if ok]
-        positions = [p for p, ok in zip(positions, visible) if ok]
-        if not found:
-            return ObjectResult(
-                status="no_grasp",
-                reason="every grasp's fingertip would start in space the camera did not see "
-                "(behind another object or outside the image), where this object may go on",
-                grasps=(), rejected=rejected, **common,
-            )
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
     kept = _nms(positions, gripper.tip_size_m, pool)
