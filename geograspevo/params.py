@@ -92,14 +92,14 @@ class ObjectParams:
 class RankingWeights:
     """Weights of the paper's ranking function R = w1 r1 + w2 r2 + w3 r3 + w4 r4 + w5 r5."""
 
-    # Chosen on the training scenes of the evaluation study (docs/evaluation/report.md): with
-    # distance and linearity at 0.2 force closure as executed rose from 59.5 % to 65.4 %, and
-    # antipodality 3 (against 1.5) gave 67.8 %.
-    antipodality: float = 3.0
+    # Chosen on the training scenes of the evaluation study (docs/evaluation/report.md): the
+    # original code's (1.5, 1, 1, 1, 1) reached force closure as executed in 94.9 % of top-1
+    # grasps, the previous default (3, 1, 1, 0.2, 0.2) in 94.4 %, the other grid points 91 to 93 %.
+    antipodality: float = 1.5
     curvature: float = 1.0
     perpendicularity: float = 1.0
-    distance: float = 0.2
-    linearity: float = 0.2
+    distance: float = 1.0
+    linearity: float = 1.0
 
     def __post_init__(self) -> None:
         for name in TERM_NAMES:
