@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .geometry import ball_covariances, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "with_outline", "outline_points"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points"]
 
 log = logging.getLogger(__name__)
 
@@ -525,6 +525,14 @@ def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
         if frame is not None:
             first = False
             yield frame
+
+
+def observed_frame(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
+    """``frame`` rebuilt without the hidden-side completion (its outline and initial points from
+    the observed points only), or None when it had nothing completed."""
+    if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any():
+        return None
+    return _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False))
 
 
 def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()):

@@ -92,14 +92,15 @@ class ObjectParams:
 class RankingWeights:
     """Weights of the paper's ranking function R = w1 r1 + w2 r2 + w3 r3 + w4 r4 + w5 r5."""
 
-    # Chosen on the training scenes of the evaluation study (docs/evaluation/report.md): the
-    # original code's (1.5, 1, 1, 1, 1) reached force closure as executed in 94.9 % of top-1
-    # grasps, the previous default (3, 1, 1, 0.2, 0.2) in 94.4 %, the other grid points 91 to 93 %.
-    antipodality: float = 1.5
+    # Chosen on tuning scenes never used for the reported figure (docs/algorithm.md, section 5):
+    # on the study's 35 training scenes (seed 0) (3, 1, 1, 0.2, 0.2) reached force closure as
+    # executed in 94.4 % of top-1 grasps against 94.9 % for (1.5, 1, 1, 1, 1); on 16 more scenes
+    # each of seeds 1 and 2 it led 86.9 % to 84.1 % and 85.5 % to 82.3 %.
+    antipodality: float = 3.0
     curvature: float = 1.0
     perpendicularity: float = 1.0
-    distance: float = 1.0
-    linearity: float = 1.0
+    distance: float = 0.2
+    linearity: float = 0.2
 
     def __post_init__(self) -> None:
         for name in TERM_NAMES:
