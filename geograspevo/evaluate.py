@@ -692,6 +692,7 @@ def tune_weights(
     if n_train < 1:
         raise ConfigError("no training scenes: lower held_out_fraction or raise n_scenes")
     train = dataclasses.replace(params, n_scenes=n_train, held_out_fraction=0.0, baselines=False)
+    grid = list(dict.fromkeys(grid))  # the defaults may repeat a grid point: score each vector once
     table = []
     for k, w in enumerate(grid):
         rows = evaluate_scenes(meshes_folder, grippers, train, weights=w)

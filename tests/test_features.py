@@ -157,3 +157,18 @@ def test_box_footprint_gives_the_axis_along_its_sides(rng):
     axis, upright = _resting_axis(box, np.array([0.0, 0.0, 1.0]))
     assert not upright
     assert abs(axis @ rot[:, 0]) > np.cos(np.radians(2.0))
+
+
+def test_observed_frame_drops_the_completion(rng):
+    from geograspevo.features import observed_frame
+
+    cam, up, r = _visible_cylinder(rng, elevation_deg=35.0)
+    feats = object_features(cam, up, tip_size_mm=20)
+    primary = grasp_frames(feats)[0]
+    assert np.isfinite(primary.outline_mirror).any()
+    seen = observed_frame(feats, primary)
+    assert seen is not None and seen.name == primary.name
+    assert not np.isfinite(seen.outline_mirror).any() and seen.initial_predicted == (False, False)
+    assert seen.width < primary.width  # the observed part only: narrower than the completed diameter
+    centred = object_features(cam - cam.mean(axis=0), up, tip_size_mm=20)
+    assert observed_frame(centred, grasp_frames(centred)[0]) is None  # nothing completed, nothing to drop
