@@ -113,8 +113,8 @@ def _off_the_rim(positions: np.ndarray, normals: np.ndarray, up: np.ndarray, dro
     """
     if drop_m <= 0:
         return positions, normals
-    on_rim = normals @ up > RIM_NORMAL_UP_COS
-    return positions - np.outer(on_rim * drop_m, up), normals
+    on_rim = normals @ up > RIM_NORMAL_UP_COS  # (..., K): any leading shape, e.g. (G, K, 3) grasps
+    return positions - (on_rim * drop_m)[..., None] * up, normals
 
 
 def _stroke_starts(positions: np.ndarray, radius: float) -> np.ndarray:
@@ -151,10 +151,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if plane is None and intrinsics is None and not occluders:
         return ts, ""
     idx = np.c_[ts.thumb, ts.fingers]
-    positions = features.points[idx]
-    up = features.up
-    on_rim = features.normals[idx] @ up > RIM_NORMAL_UP_COS
-    positions = positions - (on_rim * params.object.rim_drop_m)[:, :, None] * up
+    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m)
     radius = 0.5 * gripper.tip_size_m
     keep = np.ones(idx.shape[0], dtype=bool)
     reason = ""
