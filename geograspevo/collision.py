@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .geometry import SightLines
 from .plane import signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "hidden_by_others", "outside_view"]
@@ -76,16 +77,6 @@ def objects_clear(centres: np.ndarray, radius: float, obstacles: Obstacles, obje
     return np.bincount(rows, weights=foreign, minlength=len(hits)) == 0
 
 
-def _sight_index(obstacles: Obstacles) -> tuple[cKDTree, np.ndarray] | None:
-    if "sight" not in obstacles.cache:
-        rng = np.linalg.norm(obstacles.points, axis=1)
-        ok = rng > 0
-        obstacles.cache["sight"] = (
-            (cKDTree(obstacles.points[ok] / rng[ok, None]), rng[ok], obstacles.owner[ok]) if ok.any() else None
-        )
-    return obstacles.cache["sight"]
-
-
 def hidden_by_others(points: np.ndarray, obstacles: Obstacles, object_id: int, neighbours: int = 16) -> np.ndarray:
     """(K,) True where another object hides a point from the camera at the origin.
 
@@ -96,18 +87,12 @@ def hidden_by_others(points: np.ndarray, obstacles: Obstacles, object_id: int, n
     ``OCCLUSION_TOLERANCE_M`` nearer to the camera hides it. The object's own points do not:
     its own unseen side is what the completion models.
     """
-    points = np.asarray(points, dtype=np.float64)
-    index = _sight_index(obstacles) if obstacles.points.shape[0] else None
-    if index is None or points.shape[0] == 0:
-        return np.zeros(points.shape[0], dtype=bool)
-    tree, rng, owner = index
-    q_rng = np.linalg.norm(points, axis=1)
-    k = min(neighbours, rng.size)
-    dist, idx = tree.query(points / np.maximum(q_rng, 1e-12)[:, None], k=k, distance_upper_bound=OCCLUSION_ANGLE_RAD)
-    dist, idx = dist.reshape(points.shape[0], k), idx.reshape(points.shape[0], k)
-    hit = np.isfinite(dist)
-    safe = np.minimum(idx, rng.size - 1)
-    occluder = hit & (owner[safe] != object_id) & (rng[safe] < q_rng[:, None] - OCCLUSION_TOLERANCE_M)
+    if "sight" not in obstacles.cache:  # the scene's lines of sight, indexed on first use
+        obstacles.cache["sight"] = SightLines(obstacles.points)
+    sight = obstacles.cache["sight"]
+    hit, idx, q_rng = sight.near(points, OCCLUSION_ANGLE_RAD, neighbours)
+    owner = obstacles.owner[sight.kept][idx]
+    occluder = hit & (owner != object_id) & (sight.ranges[idx] < q_rng[:, None] - OCCLUSION_TOLERANCE_M)
     return occluder.any(axis=1)
 
 

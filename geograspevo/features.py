@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import ball_covariances, orthonormal_axes, unit, voxel_representatives
+from .geometry import SightLines, ball_covariances, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside"]
 
 log = logging.getLogger(__name__)
 
@@ -244,17 +244,6 @@ def _mirror_offsets(
     return np.where(valid, offsets, fallback)
 
 
-def _shadow_index(features: ObjectFeatures) -> tuple[cKDTree, np.ndarray]:
-    """The observed points' lines of sight (a KD-tree of unit directions) and ranges, built once per object."""
-    if "shadow" not in features.cache:
-        cloud = features.cloud
-        step = max(1, int(np.ceil(cloud.shape[0] / _MAX_SHADOW_POINTS)))
-        support = cloud[::step]
-        rng = np.linalg.norm(support, axis=1)
-        features.cache["shadow"] = (cKDTree(support / rng[:, None]), rng)
-    return features.cache["shadow"]
-
-
 def _in_shadow(candidates: np.ndarray, features: ObjectFeatures, angle: float, tolerance: float) -> np.ndarray:
     """Which candidate points (camera frame) the observed cloud hides from the camera at the origin.
 
@@ -262,21 +251,22 @@ def _in_shadow(candidates: np.ndarray, features: ObjectFeatures, angle: float, t
     observed point within ``angle`` (rad) of its direction is nearer than it by ``tolerance``,
     and none is farther by ``tolerance`` (that one would have been hidden by the candidate).
     A point with no observed point in front of it would have been seen against the table or
-    the background, so it is not there.
+    the background, so it is not there. The observed lines of sight are indexed once per object.
     """
-    if candidates.shape[0] == 0:
-        return np.zeros(0, dtype=bool)
-    tree, rng = _shadow_index(features)
-    q_rng = np.linalg.norm(candidates, axis=1)
-    k = min(_SHADOW_NEIGHBOURS, rng.size)
-    dist, idx = tree.query(candidates / q_rng[:, None], k=k, distance_upper_bound=angle)
-    dist, idx = dist.reshape(candidates.shape[0], k), idx.reshape(candidates.shape[0], k)
-    hit = np.isfinite(dist)
-    depth = np.where(hit, rng[np.minimum(idx, rng.size - 1)], np.nan)
-    with np.errstate(invalid="ignore"):
-        in_front = np.any(hit & (depth < q_rng[:, None] - tolerance), axis=1)
-        behind = np.any(hit & (depth > q_rng[:, None] + tolerance), axis=1)
+    if "shadow" not in features.cache:
+        step = max(1, int(np.ceil(features.cloud.shape[0] / _MAX_SHADOW_POINTS)))
+        features.cache["shadow"] = SightLines(features.cloud[::step])
+    sight = features.cache["shadow"]
+    hit, idx, q_rng = sight.near(candidates, angle, _SHADOW_NEIGHBOURS)
+    depth = sight.ranges[idx]
+    in_front = np.any(hit & (depth < q_rng[:, None] - tolerance), axis=1)
+    behind = np.any(hit & (depth > q_rng[:, None] + tolerance), axis=1)
     return in_front & ~behind
+
+
+def camera_outside(features: ObjectFeatures) -> bool:
+    """Whether the camera (the origin) lies well outside the object: a camera-frame cloud."""
+    return bool(np.linalg.norm(features.centroid) > 1.5 * _extent(features.points, features.centroid))
 
 
 def _hidden_side(
@@ -304,8 +294,7 @@ def _hidden_side(
     completed.
     """
     centroid = features.centroid
-    extent = _extent(features.points, centroid)
-    if not params.complete_hidden_side or np.linalg.norm(centroid) <= 1.5 * extent:
+    if not params.complete_hidden_side or not camera_outside(features):
         return None
     far = 1 if closing @ unit(centroid) > 0 else 0  # side B lies along +closing
     sign = 1.0 if far == 1 else -1.0
@@ -320,8 +309,7 @@ def _hidden_side(
     if candidates.size == 0:
         return None
     c = offsets[slab[candidates]]
-    s = rel[candidates] @ closing
-    mirrored = features.cloud[candidates] + np.outer(2.0 * (c - s), closing)
+    mirrored = _mirror_points(features, closing, candidates, c)
     ok = _in_shadow(mirrored, features, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(centroid), params.shadow_tolerance_m)
     candidates, c = candidates[ok], c[ok]
     if candidates.size == 0:
@@ -367,9 +355,8 @@ def _outline(
         pts = features.cloud[members[side]]
         mirrored = np.isfinite(mirror[side])
         if mirrored.any():  # thin the mirror images where they will be, not where they come from
-            s = rel[members[side][mirrored]] @ closing
             pts = pts.copy()
-            pts[mirrored] += np.outer(2.0 * (mirror[side][mirrored] - s), closing)
+            pts[mirrored] = _mirror_points(features, closing, members[side][mirrored], mirror[side][mirrored])
         rep, _ = voxel_representatives(pts, step)
         out_idx.append(members[side][rep])
         out_side.append(np.full(rep.size, side, dtype=np.int64))
@@ -490,7 +477,7 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
     across the line of sight first, so that both initial points are on the visible outline,
     then across the footprint's sides.
     """
-    return list(_built_frames(features, _closings(features), params))
+    return list(iter_grasp_frames(features, params))
 
 
 def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "unit", "orthonormal_axes"]
+__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "unit", "orthonormal_axes", "SightLines"]
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # the six entries of a symmetric 3x3
@@ -193,3 +193,29 @@ def orthonormal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     w, v = np.linalg.eigh(d.T @ d / max(points.shape[0], 1))
     order = np.argsort(w)[::-1]
     return mean, w[order], v[:, order].T
+
+
+class SightLines:
+    """Lines of sight from a camera at the origin: a KD-tree of the unit directions of (N, 3)
+    points and their ranges. Points at the origin are left out; ``kept`` indexes the others."""
+
+    def __init__(self, points: np.ndarray):
+        points = np.asarray(points, dtype=np.float64)
+        ranges = np.linalg.norm(points, axis=1)
+        self.kept = np.flatnonzero(ranges > 0)
+        self.ranges = ranges[self.kept]
+        self.tree = cKDTree(points[self.kept] / self.ranges[:, None]) if self.kept.size else None
+
+    def near(self, points: np.ndarray, angle: float, neighbours: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For (Q, 3) points: ``hit`` (Q, k) whether each of the ``neighbours`` nearest lines of
+        sight lies within ``angle`` (rad, chord of unit directions), their indices (Q, k) into the
+        kept points (valid where ``hit``) and the points' own ranges (Q,)."""
+        points = np.asarray(points, dtype=np.float64)
+        q_rng = np.linalg.norm(points, axis=1)
+        if self.tree is None or points.shape[0] == 0:
+            empty = np.zeros((points.shape[0], 0))
+            return empty.astype(bool), empty.astype(np.int64), q_rng
+        k = min(neighbours, self.ranges.size)
+        dist, idx = self.tree.query(points / np.maximum(q_rng, 1e-12)[:, None], k=k, distance_upper_bound=angle)
+        dist, idx = dist.reshape(points.shape[0], k), idx.reshape(points.shape[0], k)
+        return np.isfinite(dist), np.minimum(idx, self.ranges.size - 1), q_rng

@@ -15,7 +15,7 @@ from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
 from .errors import GeometryError
-from .features import iter_grasp_frames, object_features, observed_frame, with_outline
+from .features import camera_outside, iter_grasp_frames, object_features, observed_frame, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -160,7 +160,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         rejected["table"] += int((~keep).sum())
         if not keep.any():
             reason = "every grasp's fingertip stroke would start in the table"
-    if (intrinsics is not None or occluders) and keep.any() and _camera_outside(features):
+    if (intrinsics is not None or occluders) and keep.any() and camera_outside(features):
         starts = _stroke_starts(positions[keep], radius).reshape(-1, 3)
         unseen = np.zeros(starts.shape[0], dtype=bool)
         if intrinsics is not None:
@@ -177,11 +177,6 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if keep.all():
         return ts, ""
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
-
-
-def _camera_outside(features) -> bool:
-    """A camera-frame cloud: the camera (the origin) lies well outside the object."""
-    return float(np.linalg.norm(features.centroid)) > 1.5 * float(np.linalg.norm(features.points - features.centroid, axis=1).max())
 
 
 def grasp_object(
@@ -252,7 +247,6 @@ def grasp_object(
             with timer("candidates"):
                 side = side_candidates(feats, frame, gripper, side_index, params.object, outline_side)
                 masks, counts = _tip_checks(feats, side, gripper, plane, obstacles, object_id)
-                side_counts = counts
                 side_masks[id(side)] = masks  # --keep-colliding marks grasps with these later
                 if not params.keep_colliding:
                     side = dataclasses.replace(
@@ -274,8 +268,8 @@ def grasp_object(
                 elif side.reason:
                     reasons.append(side.reason)
                 elif not side.complete:
-                    what = "the table" if side_counts["table"] and not side_counts["objects"] else (
-                        "another object" if side_counts["objects"] and not side_counts["table"] else "the table or another object")
+                    what = "the table" if counts["table"] and not counts["objects"] else (
+                        "another object" if counts["objects"] and not counts["table"] else "the table or another object")
                     reasons.append(f"{frame.name}: every candidate's fingertip would hit {what}")
                 else:
                     reasons.append(f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}")
