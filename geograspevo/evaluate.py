@@ -561,7 +561,10 @@ def summarise(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[dict[
                 contact_dist_mm=1000 * _median(r["planned_max_dist_m"] for r in graspd),
                 penetration=_rate(r["tip_in_table"] or r["tip_in_other_object"] for r in graspd),
                 overlap=_rate(r["tip_overlaps_object"] for r in graspd),
-                lifted=_rate(r["lifted"] for r in graspd if "lifted" in r),
+                # A trial whose object rolled before the hand touched it (``unstable``) says
+                # nothing about the grasp: the rate is over the objects at rest.
+                lifted=_rate(r["lifted"] for r in graspd if "lifted" in r and r.get("lift_reason") != "unstable"),
+                not_at_rest=_rate(r.get("lift_reason") == "unstable" for r in graspd if "lifted" in r),
                 ms_per_object=_median(r["ms_per_object"] for r in found),
             )
         )
@@ -579,7 +582,8 @@ _COLUMNS = [
     ("contact_dist_mm", "contact dist mm (median max)", False),
     ("penetration", "tip in table/other", True),
     ("overlap", "tip overlaps object", True),
-    ("lifted", "lifted (MuJoCo)", True),
+    ("lifted", "lifted (MuJoCo, at rest)", True),
+    ("not_at_rest", "not at rest", True),
 ]
 
 
