@@ -92,6 +92,8 @@ def side_candidates(
         seed = int(ring[np.argmin(np.linalg.norm(pts[ring] - frame.initial[thumb_side], axis=1))])
     near = np.asarray(features.tree.query_ball_point(frame.initial[thumb_side], radius), dtype=np.int64)
     keep = near[(side_of[near] == thumb_side) & (nrm[near] @ nrm[seed] >= cos_max) & outline[thumb_side][near]]
+    plane = float(np.mean(frame.initial @ axis))  # the grasping plane's position along the spread axis
+    keep = keep[np.abs(pts[keep] @ axis - plane) <= params.thumb_band_m]
     thumb = np.union1d(keep, [seed]) if side_of[seed] == thumb_side and outline[thumb_side][seed] else keep
     if thumb.size > params.max_candidates:
         d = np.linalg.norm(pts[thumb] - frame.initial[thumb_side], axis=1)

@@ -132,15 +132,15 @@ def _resting_axis(points: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, bool]
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
-    horizontal extent (standing), else the main horizontal direction. That direction is the
-    long side of the footprint's minimum-area rectangle when the footprint is a rectangle (a
-    box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle), else the PCA of
-    the points projected onto the table. One view samples a box's faces unevenly, which turns
-    the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
-    a mug's handle or a partial view's visible faces.
+    horizontal extent (standing), else the main horizontal direction: the long side of the
+    footprint's minimum-area rectangle (the PCA of the points projected onto the table only when
+    the footprint has no 2-D hull). One view samples an object unevenly: a box's faces, or the
+    near half and one end cap of a lying can, turn the PCA axis off the object's sides by 15 to
+    25 degrees, while the rectangle's sides follow the footprint's straight edges; a free 3-D
+    PCA axis runs diagonally through a mug's handle or a partial view's visible faces.
     """
-    axes_fp, fill = _footprint_axes(points, up)
-    if fill >= BOX_FOOTPRINT_FILL:
+    axes_fp, _ = _footprint_axes(points, up)
+    if axes_fp:
         horizontal = axes_fp[1]
     else:
         flat = points - np.outer(points @ up, up)

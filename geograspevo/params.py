@@ -73,6 +73,7 @@ class ObjectParams:
     """Per-object feature and candidate extraction (paper section II-B)."""
 
     slice_width: float = 0.01  # grasping-plane slice: points within this of the plane, m (paper: 1 cm)
+    thumb_band_m: float = 0.01  # thumb candidates first within this of the grasping plane along the axis, then anywhere within Gr (inf: the paper's Gr only), m
     normal_radius_factor: float = 2.0  # normal neighbourhood = factor * voxel leaf (min normal_radius_min)
     normal_radius_min: float = 0.01
     neighbour_normal_max_deg: float = 45.0  # thumb neighbours keep normals within this of the seed's

@@ -179,6 +179,42 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
 
 
+
+
+def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[str, int]) -> str:
+    """Why one side of one frame has no tuple."""
+    if stroke_reason:
+        return f"{frame.name}: {stroke_reason}"
+    if side.reason:
+        return side.reason
+    if not side.complete:
+        what = "the table" if counts["table"] and not counts["objects"] else (
+            "another object" if counts["objects"] and not counts["table"] else "the table or another object")
+        return f"{frame.name}: every candidate's fingertip would hit {what}"
+    return f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}"
+
+def _search_side(feats, frame, gripper, side_index, object_params, outline_side, params, plane, obstacles, object_id,
+                 intrinsics, weights, tol, heights, rejected, side_masks, timer):
+    """Candidates, fingertip checks and ranking with the thumb on one side of one frame:
+    ``(side, scores or None, stroke filter reason, tip-check counts)``; ``rejected`` is updated."""
+    with timer("candidates"):
+        side = side_candidates(feats, frame, gripper, side_index, object_params, outline_side)
+        masks, counts = _tip_checks(feats, side, gripper, plane, obstacles, object_id)
+        side_masks[id(side)] = masks  # --keep-colliding marks grasps with these later
+        if not params.keep_colliding:
+            side = dataclasses.replace(
+                side, thumb=side.thumb[masks[0]], fingers=tuple(f[m] for f, m in zip(side.fingers, masks[1:]))
+            )
+            for key in counts:
+                rejected[key] += counts[key]
+        rejected["opening"] += _opening_rejections(feats, side, gripper)
+    with timer("ranking"):
+        ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
+        stroke_reason = ""
+        if ts is not None and not params.keep_colliding:
+            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id)
+    return side, ts, stroke_reason, counts
+
 def grasp_object(
     cloud: np.ndarray,
     up: np.ndarray | None,
@@ -243,39 +279,30 @@ def grasp_object(
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
             heights = signed_distance(feats.points, plane) if plane is not None else None
-        for side_index in (0, 1):
-            with timer("candidates"):
-                side = side_candidates(feats, frame, gripper, side_index, params.object, outline_side)
-                masks, counts = _tip_checks(feats, side, gripper, plane, obstacles, object_id)
-                side_masks[id(side)] = masks  # --keep-colliding marks grasps with these later
-                if not params.keep_colliding:
-                    side = dataclasses.replace(
-                        side, thumb=side.thumb[masks[0]], fingers=tuple(f[m] for f, m in zip(side.fingers, masks[1:]))
-                    )
-                    for key in counts:
-                        rejected[key] += counts[key]
-                rejected["opening"] += _opening_rejections(feats, side, gripper)
-            with timer("ranking"):
-                ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
-                stroke_reason = ""
-                if ts is not None and not params.keep_colliding:
-                    ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id)
-            frame_sides.append(side)
-            frame_scores.append(ts)
-            if ts is None:
-                if stroke_reason:
-                    reasons.append(f"{frame.name}: {stroke_reason}")
-                elif side.reason:
-                    reasons.append(side.reason)
-                elif not side.complete:
-                    what = "the table" if counts["table"] and not counts["objects"] else (
-                        "another object" if counts["objects"] and not counts["table"] else "the table or another object")
-                    reasons.append(f"{frame.name}: every candidate's fingertip would hit {what}")
-                else:
-                    reasons.append(f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}")
-                continue
-            for g in range(ts.thumb.size):
-                found.append((-float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
+        # The thumb near the grasping plane first (both sides); the paper's whole neighbourhood
+        # of radius Gr only when neither side has a tuple there.
+        bands = (params.object.thumb_band_m, np.inf) if np.isfinite(params.object.thumb_band_m) else (np.inf,)
+        for band in bands:
+            object_params = dataclasses.replace(params.object, thumb_band_m=band)
+            tried = dict.fromkeys(rejected, 0)
+            frame_sides, frame_scores, frame_reasons = [], [], []
+            for side_index in (0, 1):
+                side, ts, stroke_reason, counts = _search_side(
+                    feats, frame, gripper, side_index, object_params, outline_side,
+                    params, plane, obstacles, object_id, intrinsics, weights, tol, heights, tried, side_masks, timer,
+                )
+                frame_sides.append(side)
+                frame_scores.append(ts)
+                if ts is None:
+                    frame_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
+                    continue
+                for g in range(ts.thumb.size):
+                    found.append((-float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
+            if found:
+                break
+        for key in rejected:
+            rejected[key] += tried[key]
+        reasons.extend(frame_reasons)
         if used_frame is None or found:
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
