@@ -8,6 +8,7 @@ from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, 
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
+from geograspevo.params import ObjectParams
 
 
 @pytest.fixture(scope="module")
@@ -144,3 +145,36 @@ def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
                 assert not outside_view(_stroke_starts(pos, 0.5 * gripper.tip_size_m)[0], intr).any()
                 checked += 1
     assert checked > 0
+
+
+def _top_view_lying_cylinder(rng, radius=0.035, length=0.16, table_z=0.7):
+    """Camera-frame points of a table 0.7 m below a camera looking straight down (up = -z) and
+    a cylinder lying on it along x: its upper half, as the camera sees it."""
+    g = np.arange(-0.25, 0.25, 0.004)
+    tx, ty = np.meshgrid(g, g)
+    table = np.c_[tx.ravel(), ty.ravel(), np.full(tx.size, table_z)]
+    table = table[~((np.abs(table[:, 0]) <= length / 2) & (np.abs(table[:, 1]) <= radius))]  # under the can: hidden
+    t, x = np.meshgrid(np.linspace(0.0, np.pi, 60), np.arange(-length / 2, length / 2, 0.002))
+    can = np.c_[x.ravel(), radius * np.cos(t.ravel()), table_z - radius - radius * np.sin(t.ravel())]
+    pts = np.vstack([table, can])
+    return pts + rng.normal(scale=0.0003, size=pts.shape), can.shape[0]
+
+
+def test_thumb_leaves_the_grasping_plane_only_when_no_tuple_is_feasible_there(tmp_path, rng):
+    # One finger 9.7 to 10 cm along the axis from the thumb: on the 16 cm lying cylinder (7 cm
+    # wide, so Gr = 0.7 w / 2 = 2.45 cm) no thumb within 1 cm of the middle has a finger on the
+    # object, but one 1.7 to 2.45 cm off it has.
+    yaml_text = (
+        "name: offset-2f\ndescription: test\nsource: test\ntip_size_mm: 20\nmax_opening_m: 0.15\n"
+        "thumb:\n  name: thumb\nfingers:\n  - name: far\n    aperture_m: [0.097, 0.10]\n"
+    )
+    (tmp_path / "offset.yaml").write_text(yaml_text)
+    gripper = load_gripper(tmp_path / "offset.yaml")
+    pts, _ = _top_view_lying_cylinder(rng)
+    result = detect(pts, gripper, seed=0)
+    (obj,) = result.objects
+    assert obj.status == "ok", obj.reason
+    thumb, finger = (np.array(c.position) for c in obj.grasps[0].contacts)
+    assert abs(thumb[0]) > 0.01  # outside the band around the middle (x = 0): the fallback found it
+    assert 0.097 - 0.006 <= abs(finger[0] - thumb[0]) <= 0.10 + 0.006
+    assert ObjectParams().thumb_band_m == 0.01  # the default searches the band first

@@ -100,3 +100,19 @@ def test_two_fingers_every_term_defined(rng):
     assert res is not None and res.fingers.shape[1] == 1
     assert np.all(np.isfinite(res.terms))
     assert res.terms[:, 0].max() > 0.8  # a cylinder has antipodal pairs
+
+
+def test_thumb_candidates_stay_near_the_grasping_plane(rng):
+    gripper = load_gripper("paper-3f")  # Gr = 5 cm: the ball reaches far along a lying object
+    cloud = _object(rng, "cylinder")
+    wide = ObjectParams(thumb_band_m=np.inf)
+    feats = object_features(cloud, _up(rng), gripper.tip_size_mm, wide)
+    frame = grasp_frames(feats, wide)[0]
+    for side_index in (0, 1):
+        ball = side_candidates(feats, frame, gripper, side_index, wide)
+        band = side_candidates(feats, frame, gripper, side_index, ObjectParams(thumb_band_m=0.01))
+        plane = float(np.mean(frame.initial @ band.axis))
+        along = feats.points[band.thumb] @ band.axis - plane
+        assert band.thumb.size > 0 and np.all(np.abs(along) <= 0.01 + 1e-12)
+        assert set(band.thumb.tolist()) <= set(ball.thumb.tolist())
+        assert np.ptp(feats.points[ball.thumb] @ ball.axis) > 0.03  # the paper's ball strays further
