@@ -82,9 +82,10 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert_contacts_supported(g, scene.points[obj.indices])
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    # Measured: paper-3f 17 of 19 fitting objects, robotiq-2f-85 18 of 19, allegro 18 of 20. The
-    # misses: a bowl whose flat inside bottom joins the table plane, a low toy whose outline lies
-    # within a tip radius of the table, and a fragment with no feasible tuple. The issue asks for
+    # Measured: paper-3f 19 of 21 fitting objects, robotiq-2f-85 19 of 20, allegro 19 of 21. The
+    # misses: a bowl whose flat inside bottom joins the table plane (tips would hit the table), a
+    # low object whose outline lies within a tip radius of the table, and one with no feasible
+    # tuple. The issue asks for
     # every one, so this is not yet met (see the issue note).
     assert n_ok >= 0.8 * n_fitting, missed
 
