@@ -81,8 +81,11 @@ def side_candidates(
         outline = {0: np.ones(pts.shape[0], dtype=bool), 1: np.ones(pts.shape[0], dtype=bool)}
     else:
         outline = {side: outline_side == side for side in (0, 1)}
-    across = (pts - features.centroid) @ frame.closing
-    side_of = np.where(across < 0, 0, 1)
+    if outline_side is None:  # a side is a half of the object, split at its centroid
+        across = (pts - features.centroid) @ frame.closing
+        side_of = np.where(across < 0, 0, 1)
+    else:  # a side is its outline points (each slab's own extremes): a curved object's centroid
+        side_of = np.where(outline_side == 1, 1, 0)  # may lie beyond both extremes of a slab
 
     seed = int(frame.initial_voxel[thumb_side])
     if outline_side is not None and outline[thumb_side].any():

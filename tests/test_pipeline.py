@@ -178,3 +178,25 @@ def test_thumb_leaves_the_grasping_plane_only_when_no_tuple_is_feasible_there(tm
     assert abs(thumb[0]) > 0.01  # outside the band around the middle (x = 0): the fallback found it
     assert 0.097 - 0.006 <= abs(finger[0] - thumb[0]) <= 0.10 + 0.006
     assert ObjectParams().thumb_band_m == 0.01  # the default searches the band first
+
+
+def test_curved_object_whose_centroid_lies_outside_its_middle_section_is_grasped(rng):
+    # A half-ring tube (a banana-like arc: tube radius 1.8 cm, arc radius 10 cm) lying on the
+    # table, seen from above. Its centroid lies 6.4 cm from the arc's centre, inside the bend,
+    # beyond both extremes of the middle section (8.2 to 11.8 cm): sides split at the centroid
+    # would put both initial points on one side.
+    table_z, r_tube, r_arc = 0.7, 0.018, 0.10
+    g = np.arange(-0.25, 0.25, 0.004)
+    tx, ty = np.meshgrid(g, g)
+    table = np.c_[tx.ravel(), ty.ravel(), np.full(tx.size, table_z)]
+    rad = np.hypot(table[:, 0], table[:, 1] + 0.05)
+    table = table[~((np.abs(rad - r_arc) <= r_tube) & (table[:, 1] + 0.05 >= 0))]  # under the tube: hidden
+    phi, t = np.meshgrid(np.linspace(0.0, np.pi, 240), np.linspace(0.0, np.pi, 40))
+    ring = r_arc + r_tube * np.cos(t.ravel())
+    tube = np.c_[ring * np.cos(phi.ravel()), ring * np.sin(phi.ravel()) - 0.05, table_z - r_tube - r_tube * np.sin(t.ravel())]
+    pts = np.vstack([table, tube]) + rng.normal(scale=0.0003, size=(table.shape[0] + tube.shape[0], 3))
+    result = detect(pts, "robotiq-2f-85", seed=0)
+    (obj,) = result.objects
+    assert obj.status == "ok", obj.reason
+    thumb, finger = (np.array(c.position) for c in obj.grasps[0].contacts)
+    assert np.linalg.norm(thumb - finger) <= 2 * r_tube + 0.01  # across the tube, not across the bend
