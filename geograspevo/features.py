@@ -20,7 +20,8 @@ __all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "i
 
 log = logging.getLogger(__name__)
 
-_MAX_NORMAL_POINTS = 30_000  # full-resolution points used for normal estimation
+_MAX_NORMAL_POINTS = 30_000  # support points used for normal estimation, at most
+NORMAL_SUPPORT_PER_RADIUS = 12.0  # the normal support is thinned to one point per (radius / this) cube
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
@@ -106,9 +107,19 @@ def _extent(points: np.ndarray, centroid: np.ndarray) -> float:
     return float(np.linalg.norm(points - centroid, axis=1).max())
 
 
-def _normals(points: np.ndarray, cloud: np.ndarray, radius: float, centroid: np.ndarray, extent: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    step = max(1, int(np.ceil(cloud.shape[0] / _MAX_NORMAL_POINTS)))
-    support = cloud[::step]
+def _normal_support(cloud: np.ndarray, radius: float) -> np.ndarray:
+    """The points normals are estimated from: the cloud thinned to one point per cube of edge
+    ``radius / NORMAL_SUPPORT_PER_RADIUS`` (the point nearest each cube's mean), at most
+    ``_MAX_NORMAL_POINTS`` of them. A ball then holds about 200 points of a surface however
+    finely the sensor sampled it: the covariance is as well determined, at a fraction of the
+    neighbour pairs (docs/performance.md)."""
+    rep, _ = voxel_representatives(cloud, radius / NORMAL_SUPPORT_PER_RADIUS)
+    support = cloud[rep]
+    step = max(1, int(np.ceil(support.shape[0] / _MAX_NORMAL_POINTS)))
+    return support[::step]
+
+
+def _normals(points: np.ndarray, support: np.ndarray, radius: float, centroid: np.ndarray, extent: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     cov, count = ball_covariances(points, support, radius)
     w, v = np.linalg.eigh(cov)  # ascending
     normals = v[:, :, 0]
@@ -175,7 +186,8 @@ def object_features(
         points = cloud
     centroid = points.mean(axis=0)
     radius = max(params.normal_radius_factor * leaf, params.normal_radius_min)
-    normals, curvature = _normals(points, cloud, radius, centroid)
+    support = _normal_support(cloud, radius)
+    normals, curvature = _normals(points, support, radius, centroid)
     if up is None:  # no table: the paper's PCA major axis
         _, _, axes = orthonormal_axes(points)
         major = axes[0]
@@ -205,6 +217,7 @@ def object_features(
         upright=bool(upright),
         leaf=leaf,
         tree=cKDTree(points),
+        cache={"support": support},
     )
 
 
@@ -387,7 +400,9 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     extra, predicted = outline_points(features, frame)
     radius = max(params.normal_radius_factor * features.leaf, params.normal_radius_min)
     source = features.cloud[frame.outline]
-    normals, curvature = _normals(source, features.cloud, radius, features.centroid, _extent(features.points, features.centroid))
+    if "support" not in features.cache:
+        features.cache["support"] = _normal_support(features.cloud, radius)
+    normals, curvature = _normals(source, features.cache["support"], radius, features.centroid, _extent(features.points, features.centroid))
     if predicted.any():  # a mirror image's normal is its source's, mirrored
         u = frame.closing
         normals[predicted] -= 2.0 * np.outer(normals[predicted] @ u, u)

@@ -199,3 +199,25 @@ def test_lying_can_seen_from_one_end_takes_the_footprint_rectangle_axis(rng):
     axis, upright = _resting_axis(can, up)
     assert not upright
     assert abs(axis @ rot[:, 0]) > np.cos(np.radians(2.0))
+
+
+def test_normal_support_is_thinned_to_the_radius(rng):
+    from geograspevo.features import NORMAL_SUPPORT_PER_RADIUS, _normal_support, _normals
+
+    # A 10 cm square of a tilted plane sampled every 0.5 mm (40,000 points), radius 2 cm: one
+    # support point per 1.67 mm cube, so about 60 x 60, and the normals stay exact.
+    g = np.arange(0.0, 0.1, 0.0005)
+    x, y = np.meshgrid(g, g)
+    n = np.array([0.2, -0.3, 1.0]) / np.linalg.norm([0.2, -0.3, 1.0])
+    e1 = np.cross(n, [1.0, 0.0, 0.0]); e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    cloud = np.outer(x.ravel(), e1) + np.outer(y.ravel(), e2) + [0.0, 0.0, 0.8]
+    radius = 0.02
+    support = _normal_support(cloud, radius)
+    cells = (0.1 / (radius / NORMAL_SUPPORT_PER_RADIUS)) ** 2
+    assert 0.5 * cells <= support.shape[0] <= 2.0 * cells < cloud.shape[0] / 5
+    assert np.isin(support.view([("", support.dtype)] * 3), cloud.view([("", cloud.dtype)] * 3)).all()  # observed points
+    centres = cloud[rng.choice(cloud.shape[0], 50, replace=False)]
+    normals, curvature = _normals(centres, support, radius, cloud.mean(axis=0))
+    assert np.all(np.abs(normals @ n) > np.cos(np.radians(0.5)))
+    assert np.all(curvature < 1e-6)
