@@ -48,7 +48,9 @@ class PlaneParams:
 
     distance_threshold: float = 0.01  # inlier band of the plane, m
     ransac_n: int = 3
-    iterations: int = 1000
+    iterations: int = 1000  # at most
+    min_iterations: int = 100  # at least, then RANSAC's stopping rule at ``confidence``
+    confidence: float = 0.9999
     fit_voxel: float = 0.005  # RANSAC runs on a cloud downsampled to this voxel, m
     min_height: float = 0.01  # points closer to the plane than this are not objects, m
     max_height: float = 0.6  # points higher above the plane than this are not objects, m

@@ -124,11 +124,23 @@ def _hull_candidates(flat: np.ndarray) -> np.ndarray:
     return np.flatnonzero(~inside)
 
 
+def _hypotheses_needed(inlier_fraction: float, confidence: float) -> int:
+    """RANSAC's standard bound: hypotheses after which an all-inlier triplet has been drawn with
+    probability ``confidence`` when ``inlier_fraction`` of the points lie on the plane."""
+    w3 = min(max(inlier_fraction, 1e-9), 1.0) ** 3
+    if w3 >= 1.0:
+        return 1
+    return int(np.ceil(np.log(1.0 - confidence) / np.log1p(-w3)))
+
+
 def fit_plane(points: np.ndarray, params: PlaneParams = PlaneParams(), seed: int = 0) -> Plane | None:
     """Fit the dominant plane of (N, 3) points (m) by RANSAC, then refine it by least squares.
 
-    RANSAC scores ``params.iterations`` hypotheses (triplets drawn with ``numpy`` seeded by
-    ``seed``, so the result does not depend on thread counts) on a voxel-downsampled copy.
+    RANSAC scores hypotheses (triplets drawn with ``numpy`` seeded by ``seed``, so the result
+    does not depend on thread counts) on a voxel-downsampled copy: at most ``params.iterations``,
+    and it stops once the best plane's inlier fraction ``w`` makes an all-inlier triplet certain
+    to ``params.confidence`` (``log(1 - confidence) / log(1 - w^3)`` hypotheses, at least
+    ``params.min_iterations``).
 
     Returns
     -------
@@ -153,7 +165,10 @@ def fit_plane(points: np.ndarray, params: PlaneParams = PlaneParams(), seed: int
         return None
     best_score, best = -1.0, 0
     scored_t = np.ascontiguousarray(scored.T)
+    needed = normals.shape[0]
     for start in range(0, normals.shape[0], _CHUNK):
+        if start >= needed:
+            break
         dist = normals[start : start + _CHUNK] @ scored_t  # (chunk, S), in place from here on
         dist += offsets[start : start + _CHUNK, None]
         np.abs(dist, out=dist)
@@ -161,6 +176,7 @@ def fit_plane(points: np.ndarray, params: PlaneParams = PlaneParams(), seed: int
         k = int(np.argmax(score))
         if score[k] > best_score:
             best_score, best = float(score[k]), start + k
+            needed = max(params.min_iterations, _hypotheses_needed(best_score / scored.shape[0], params.confidence))
     coeffs = _orient(np.r_[normals[best], offsets[best]])
     for _ in range(2):  # refine on the full cloud
         inliers = np.abs(signed_distance(points, coeffs)) <= params.distance_threshold

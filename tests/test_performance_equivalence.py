@@ -216,8 +216,9 @@ def test_ball_covariances_on_real_objects(shared_data):
 
 
 def test_ransac_picks_the_reference_hypothesis(rng, monkeypatch):
-    """With one refinement step undone (refine = identity), fit_plane returns the RANSAC winner."""
-    params = PlaneParams()
+    """With one refinement step undone (refine = identity), fit_plane returns the RANSAC winner
+    of all ``iterations`` hypotheses (the stopping rule off: at least as many as at most)."""
+    params = PlaneParams(min_iterations=PlaneParams().iterations)
     for _ in range(4):
         pts = _scene(rng, n_plane=int(rng.integers(20_000, 60_000)))
         want = reference_ransac_best(pts, params, seed=7)

@@ -58,3 +58,31 @@ def test_footprint_inside():
     plane = fit_plane(pts, PlaneParams(min_inliers=100, min_area=0.01))
     inside = plane.footprint_inside(np.array([[0, 0, 0.9], [0.5, 0.5, 0.9]]), margin=0.02)
     assert inside.tolist() == [True, False]
+
+
+def test_ransac_stops_by_the_standard_rule(rng, monkeypatch):
+    import geograspevo.plane as plane_module
+    from geograspevo.plane import _hypotheses_needed
+
+    # 1 - (1 - w^3)^k >= confidence: w = 0.5, 99 % -> 35 hypotheses; w = 1 -> 1.
+    assert _hypotheses_needed(0.5, 0.99) == 35
+    assert _hypotheses_needed(1.0, 0.99) == 1
+    assert _hypotheses_needed(0.0, 0.99) > 10**9
+    # A table holding 3/4 of the points: far fewer hypotheses than the cap are scored, and the
+    # plane is the same as with the cap.
+    pts, truth, _ = _plane_scene(rng)
+    scored = []
+    real = np.count_nonzero
+
+    def counting(a, axis=None):
+        if axis == 1:
+            scored.append(a.shape[0])
+        return real(a, axis=axis)
+
+    monkeypatch.setattr(plane_module.np, "count_nonzero", counting)
+    fast = fit_plane(pts, PlaneParams(), seed=0)
+    monkeypatch.undo()
+    full = fit_plane(pts, PlaneParams(min_iterations=1000), seed=0)
+    assert PlaneParams().min_iterations <= sum(scored) < 200
+    assert abs(fast.coefficients[:3] @ full.coefficients[:3]) > 0.99999
+    assert abs(fast.coefficients[:3] @ truth[:3]) > 0.999
