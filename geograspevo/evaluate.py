@@ -60,7 +60,7 @@ MIN_VISIBLE_POINTS = 50  # ground-truth objects with fewer observed points are n
 SPHERE_RINGS = (0.0, 0.5, 0.9)  # fractions of the tip radius at which the sweep rays run
 SPHERE_RAYS_PER_RING = 8
 PENETRATION_TOLERANCE_M = 0.002
-_LIFT_REASONS = ("lifted", "no_touch", "start_inside", "tip_in_table", "wrong_side", "tunnelled", "slipped_at_lift", "dropped_during_hold", "unstable")
+_LIFT_REASONS = ("lifted", "no_touch", "start_inside", "tip_in_table", "wrong_side", "tunnelled", "slipped_at_lift", "dropped_during_hold", "not_at_rest", "unstable")
 
 
 @dataclass(frozen=True)
@@ -561,10 +561,10 @@ def summarise(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[dict[
                 contact_dist_mm=1000 * _median(r["planned_max_dist_m"] for r in graspd),
                 penetration=_rate(r["tip_in_table"] or r["tip_in_other_object"] for r in graspd),
                 overlap=_rate(r["tip_overlaps_object"] for r in graspd),
-                # A trial whose object rolled before the hand touched it (``unstable``) says
+                # A trial whose object rolled before the hand touched it (``not_at_rest``) says
                 # nothing about the grasp: the rate is over the objects at rest.
-                lifted=_rate(r["lifted"] for r in graspd if "lifted" in r and r.get("lift_reason") != "unstable"),
-                not_at_rest=_rate(r.get("lift_reason") == "unstable" for r in graspd if "lifted" in r),
+                lifted=_rate(r["lifted"] for r in graspd if "lifted" in r and r.get("lift_reason") != "not_at_rest"),
+                not_at_rest=_rate(r.get("lift_reason") == "not_at_rest" for r in graspd if "lifted" in r),
                 ms_per_object=_median(r["ms_per_object"] for r in found),
             )
         )

@@ -67,7 +67,7 @@ class ObjectFeatures:
     leaf: float
     tree: cKDTree
     predicted: np.ndarray | None = None  # (M,) bool: True for points completed on the unseen side (not observed)
-    cache: dict = dataclasses.field(default_factory=dict, repr=False)  # lazily built indexes (the shadow check's)
+    cache: dict = dataclasses.field(default_factory=dict, repr=False)  # lazily built: the shadow check's index, the normal support per radius
 
     @property
     def n_voxels(self) -> int:
@@ -143,15 +143,16 @@ def _resting_axis(points: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, bool]
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
-    horizontal extent (standing), else the main horizontal direction: the long side of the
-    footprint's minimum-area rectangle (the PCA of the points projected onto the table only when
-    the footprint has no 2-D hull). One view samples an object unevenly: a box's faces, or the
-    near half and one end cap of a lying can, turn the PCA axis off the object's sides by 15 to
-    25 degrees, while the rectangle's sides follow the footprint's straight edges; a free 3-D
-    PCA axis runs diagonally through a mug's handle or a partial view's visible faces.
+    horizontal extent (standing), else the main horizontal direction. That direction is the
+    long side of the footprint's minimum-area rectangle when the footprint is a rectangle (a
+    box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle), else the PCA of
+    the points projected onto the table. One view samples a box's faces unevenly, which turns
+    the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
+    a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
+    measured and not kept: docs/algorithm.md, section 2.)
     """
-    axes_fp, _ = _footprint_axes(points, up)
-    if axes_fp:
+    axes_fp, fill = _footprint_axes(points, up)
+    if fill >= BOX_FOOTPRINT_FILL:
         horizontal = axes_fp[1]
     else:
         flat = points - np.outer(points @ up, up)
@@ -217,7 +218,7 @@ def object_features(
         upright=bool(upright),
         leaf=leaf,
         tree=cKDTree(points),
-        cache={"support": support},
+        cache={("support", radius): support},
     )
 
 
@@ -400,9 +401,10 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     extra, predicted = outline_points(features, frame)
     radius = max(params.normal_radius_factor * features.leaf, params.normal_radius_min)
     source = features.cloud[frame.outline]
-    if "support" not in features.cache:
-        features.cache["support"] = _normal_support(features.cloud, radius)
-    normals, curvature = _normals(source, features.cache["support"], radius, features.centroid, _extent(features.points, features.centroid))
+    key = ("support", radius)
+    if key not in features.cache:
+        features.cache[key] = _normal_support(features.cloud, radius)
+    normals, curvature = _normals(source, features.cache[key], radius, features.centroid, _extent(features.points, features.centroid))
     if predicted.any():  # a mirror image's normal is its source's, mirrored
         u = frame.closing
         normals[predicted] -= 2.0 * np.outer(normals[predicted] @ u, u)

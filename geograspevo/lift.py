@@ -65,7 +65,8 @@ REASONS = (
     "no_touch",  # the object did not rise, and the thumb or every other finger never touched it
     "slipped_at_lift",  # touched on both sides, but it did not rise with the hand
     "dropped_during_hold",  # it rose with the hand, then sank or fell during the hold
-    "unstable",  # the object was not at rest before the grasp, or the simulation diverged
+    "not_at_rest",  # the object moved before the hand touched it (it rolls or topples): says nothing about the grasp
+    "unstable",  # the simulation diverged
 )
 
 GRAVITY_M_S2 = 9.81
@@ -117,7 +118,7 @@ class LiftParams:
         Time the object rests on the table before the hand closes (s).
     rest_tolerance_m : float
         The object's centre of mass moving more than this during ``settle_s`` means it is not at
-        rest on the table (it rolls or topples): the test stops with ``unstable`` (m).
+        rest on the table (it rolls or topples): the test stops with ``not_at_rest`` (m).
     stall_speed_fraction : float
         A fingertip has stalled when it moves slower than this fraction of ``close_speed_m_s``.
     stall_s : float
@@ -807,7 +808,9 @@ def _simulate(setup: _Setup, sim: _Sim, params: LiftParams) -> dict[str, Any]:
     rest = sim.com()
     moved = float(np.linalg.norm(rest - com_start))
     if sim.diverged() or not moved <= params.rest_tolerance_m:
-        return {"reason": "unstable", "detail": f"the object moved {1000 * moved:.1f} mm before the grasp: not at rest"}
+        if sim.diverged():
+            return {"reason": "unstable", "detail": "the simulation diverged while the object settled"}
+        return {"reason": "not_at_rest", "detail": f"the object moved {1000 * moved:.1f} mm before the grasp: not at rest"}
 
     # Close until every tip has stalled (on the object, an obstacle, the table or the end of its
     # travel), then squeeze.

@@ -58,6 +58,12 @@ class PlaneParams:
     min_inliers: int = 500
     min_area: float = 0.02  # a support plane's inliers cover at least this (m^2), else it is an object's face
 
+    def __post_init__(self) -> None:
+        if not 0.0 < self.confidence <= 1.0:
+            raise ConfigError(f"plane.confidence: expected a number in (0, 1], got {self.confidence!r}")
+        if not 1 <= self.min_iterations or not 1 <= self.iterations:
+            raise ConfigError(f"plane: iterations ({self.iterations}) and min_iterations ({self.min_iterations}) must be at least 1")
+
 
 @dataclass(frozen=True)
 class ClusterParams:

@@ -64,6 +64,17 @@ def _nms(positions: list[np.ndarray], radius: float, k: int) -> list[int]:
     return kept
 
 
+def _order(item: tuple) -> tuple:
+    """Sort key of a found tuple ``(tier, -score, side, thumb, g, scores, side, frame)``: the
+    thumb band's tuples first, then by score; ties by side, thumb and index (deterministic)."""
+    return item[:5]
+
+
+def _positions(features, found: list[tuple]) -> list[np.ndarray]:
+    """The contact positions of each found tuple, in order."""
+    return [features.points[np.r_[item[3], item[5].fingers[item[4]]]] for item in found]
+
+
 def _tip_checks(features, side, gripper: GripperSpec, plane, obstacles, object_id: int):
     """Per-contact fingertip checks of one side's candidate sets.
 
@@ -196,7 +207,8 @@ def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[
 def _search_side(feats, frame, gripper, side_index, object_params, outline_side, params, plane, obstacles, object_id,
                  intrinsics, weights, tol, heights, rejected, side_masks, timer):
     """Candidates, fingertip checks and ranking with the thumb on one side of one frame:
-    ``(side, scores or None, stroke filter reason, tip-check counts)``; ``rejected`` is updated."""
+    ``(side, scores or None, stroke filter reason, tip-check counts)``; the counters of
+    ``rejected`` (the pass's own dict) are incremented."""
     with timer("candidates"):
         side = side_candidates(feats, frame, gripper, side_index, object_params, outline_side)
         masks, counts = _tip_checks(feats, side, gripper, plane, obstacles, object_id)
@@ -275,31 +287,40 @@ def grasp_object(
         if frame.width < MIN_WIDTH_M:
             reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
             continue
-        frame_sides, frame_scores = [], []
+        frame_sides, frame_scores = [], []  # the debug view's: the first pass that has tuples
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
             heights = signed_distance(feats.points, plane) if plane is not None else None
-        # The thumb near the grasping plane first (both sides); the paper's whole neighbourhood
-        # of radius Gr only when neither side has a tuple there.
+        # The thumb near the grasping plane first (both sides); then the paper's whole
+        # neighbourhood of radius Gr, when the band has no tuple, or fewer distinct grasps than
+        # asked for (alternatives ranked after the band's). ``rejected`` counts the last pass.
+        pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
         bands = (params.object.thumb_band_m, np.inf) if np.isfinite(params.object.thumb_band_m) else (np.inf,)
-        for band in bands:
+        frame_reasons, tried = [], dict.fromkeys(rejected, 0)
+        for tier, band in enumerate(bands):
+            if found and len(_nms(_positions(feats, sorted(found, key=_order)), gripper.tip_size_m, pool)) >= pool:
+                break
             object_params = dataclasses.replace(params.object, thumb_band_m=band)
             tried = dict.fromkeys(rejected, 0)
-            frame_sides, frame_scores, frame_reasons = [], [], []
+            pass_sides, pass_scores, pass_reasons = [], [], []
+            # The wider pass only adds alternatives that score no higher than the band's, so
+            # that the grasps stay ordered by score and the best keeps its thumb in the band.
+            ceiling = -max(item[1] for item in found) if found else np.inf
             for side_index in (0, 1):
                 side, ts, stroke_reason, counts = _search_side(
                     feats, frame, gripper, side_index, object_params, outline_side,
                     params, plane, obstacles, object_id, intrinsics, weights, tol, heights, tried, side_masks, timer,
                 )
-                frame_sides.append(side)
-                frame_scores.append(ts)
+                pass_sides.append(side)
+                pass_scores.append(ts)
                 if ts is None:
-                    frame_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
+                    pass_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
                     continue
                 for g in range(ts.thumb.size):
-                    found.append((-float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
-            if found:
-                break
+                    if ts.score[g] <= ceiling:
+                        found.append((tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
+            if not any(t is not None for t in frame_scores):  # the debug view shows the first pass with tuples
+                frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
         for key in rejected:
             rejected[key] += tried[key]
         reasons.extend(frame_reasons)
@@ -322,12 +343,11 @@ def grasp_object(
         decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
-    found.sort(key=lambda item: item[:4])
+    found.sort(key=_order)
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
-    positions = [features.points[np.r_[item[2], item[4].fingers[item[3]]]] for item in found]
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
-    kept = _nms(positions, gripper.tip_size_m, pool)
+    kept = _nms(_positions(features, found), gripper.tip_size_m, pool)
     quality_params = QualityParams(
         friction=params.friction if params.friction is not None else gripper.friction,
         contact_model=params.contact_model,
@@ -338,7 +358,7 @@ def grasp_object(
     candidates = []
     with timer("quality"):
         for i in kept:
-            neg_score, side_index, thumb, g, ts, side, frame = found[i]
+            _, neg_score, side_index, thumb, g, ts, side, frame = found[i]
             idx = np.r_[thumb, ts.fingers[g]]
             pos, nrm = _off_the_rim(features.points[idx], features.normals[idx], up_vec, params.object.rim_drop_m)
             pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)

@@ -130,6 +130,8 @@ def _hypotheses_needed(inlier_fraction: float, confidence: float) -> int:
     w3 = min(max(inlier_fraction, 1e-9), 1.0) ** 3
     if w3 >= 1.0:
         return 1
+    if confidence >= 1.0:  # certainty is never reached: every hypothesis
+        return np.iinfo(np.int64).max
     return int(np.ceil(np.log(1.0 - confidence) / np.log1p(-w3)))
 
 

@@ -84,9 +84,9 @@ def test_lift_rate_is_over_objects_at_rest():
     base = {"method": "geograspevo", "found": True, "fits": True, "grasp_found": True, "planned_force_closure": True,
             "executed_force_closure": True, "executed_epsilon": 0.1, "executed_min_friction": 0.2, "planned_max_dist_m": 0.001,
             "tip_in_table": False, "tip_in_other_object": False, "tip_overlaps_object": False, "ms_per_object": 1.0}
-    reasons = ["lifted", "lifted", "slipped_at_lift", "unstable"]
+    reasons = ["lifted", "lifted", "slipped_at_lift", "not_at_rest", "unstable"]
     rows = [dict(base, lifted=r == "lifted", lift_reason=r) for r in reasons] + [dict(base)]  # the last: no lift test
     (s,) = summarise(rows, ["method"])
-    assert s["lifted"] == 2 / 3  # the rolling object counts neither way
-    assert s["not_at_rest"] == 1 / 4
+    assert s["lifted"] == 2 / 4  # the rolling object counts neither way; a diverged simulation is a failure
+    assert s["not_at_rest"] == 1 / 5
     assert s["fc_executed"] == 1.0

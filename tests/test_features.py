@@ -174,33 +174,6 @@ def test_observed_frame_drops_the_completion(rng):
     assert observed_frame(centred, grasp_frames(centred)[0]) is None  # nothing completed, nothing to drop
 
 
-def test_lying_can_seen_from_one_end_takes_the_footprint_rectangle_axis(rng):
-    from geograspevo.features import _footprint_axes, _resting_axis
-
-    # A can (r 3.3 cm, 10 cm long) lying along x, yawed 30 degrees: one view shows its near half
-    # and one end cap. The cap spans the whole width while the body shows only its near half, so
-    # the footprint is a right trapezoid that fills well under 90 % of its rectangle and the PCA
-    # of the projected points leans off the can's axis.
-    r, length = 0.033, 0.10
-    t, x = np.meshgrid(np.linspace(0.0, np.pi, 60), np.linspace(0.0, length, 80))  # near half: y <= 0
-    body = np.c_[x.ravel(), -r * np.sin(t.ravel()), r - r * np.cos(t.ravel())]
-    rho, phi = np.meshgrid(np.linspace(0.0, r, 30), np.linspace(0.0, 2 * np.pi, 120))
-    cap = np.c_[np.zeros(rho.size), rho.ravel() * np.cos(phi.ravel()), r + rho.ravel() * np.sin(phi.ravel())]
-    can = np.vstack([body, cap]) - [length / 2, 0.0, 0.0]
-    yaw = np.radians(30.0)
-    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
-    can = can @ rot.T + rng.normal(scale=0.0003, size=can.shape)
-    up = np.array([0.0, 0.0, 1.0])
-    _, fill = _footprint_axes(can, up)
-    assert fill < 0.9
-    flat = can[:, :2] - can[:, :2].mean(0)
-    pca = np.linalg.svd(flat, full_matrices=False)[2][0]
-    assert abs(pca @ rot[:2, 0]) < np.cos(np.radians(5.0))  # the PCA axis is off: the case is real
-    axis, upright = _resting_axis(can, up)
-    assert not upright
-    assert abs(axis @ rot[:, 0]) > np.cos(np.radians(2.0))
-
-
 def test_normal_support_is_thinned_to_the_radius(rng):
     from geograspevo.features import NORMAL_SUPPORT_PER_RADIUS, _normal_support, _normals
 

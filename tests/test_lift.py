@@ -364,9 +364,9 @@ def test_true_mesh_grasps_lift_in_95_percent_of_ycb_scenes(ycb_grasps):
     gripper, cases = ycb_grasps
     outcomes = [(scene.objects[0].name, _lift(scene, contacts, t2c, gripper)) for scene, contacts, _, t2c in cases]
     # A scanned can lying on its side rolls in physics from some of synth's stable poses: the
-    # test reports "unstable" (not at rest before the grasp) and says nothing about the grasp.
-    at_rest = [(name, o) for name, o in outcomes if o.reason != "unstable"]
-    assert len(at_rest) >= 0.9 * len(outcomes), [(name, o.detail) for name, o in outcomes if o.reason == "unstable"]
+    # test reports "not_at_rest" (it moved before the grasp) and says nothing about the grasp.
+    at_rest = [(name, o) for name, o in outcomes if o.reason != "not_at_rest"]
+    assert len(at_rest) >= 0.9 * len(outcomes), [(name, o.detail) for name, o in outcomes if o.reason == "not_at_rest"]
     failures = [(name, o.reason, o.detail) for name, o in at_rest if not o.success]
     assert np.mean([o.success for _, o in at_rest]) >= 0.95, failures
     assert len({name for name, _ in at_rest}) >= 3  # several different objects
@@ -388,7 +388,7 @@ def test_bad_ycb_grasps_never_lift(ycb_grasps):
             assert not out.success, (kind, scene.objects[0].name, out.detail)
             reasons[kind].add(out.reason)
     assert reasons["one_side"] <= {"start_inside", "wrong_side"}
-    assert reasons["above"] <= {"no_touch", "unstable"}
+    assert reasons["above"] <= {"no_touch", "not_at_rest"}
     assert "no_touch" in reasons["tangent"]
 
 

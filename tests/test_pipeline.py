@@ -8,7 +8,7 @@ from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, 
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
-from geograspevo.params import ObjectParams
+from geograspevo.params import DetectParams, ObjectParams
 
 
 @pytest.fixture(scope="module")
@@ -200,3 +200,20 @@ def test_curved_object_whose_centroid_lies_outside_its_middle_section_is_grasped
     assert obj.status == "ok", obj.reason
     thumb, finger = (np.array(c.position) for c in obj.grasps[0].contacts)
     assert np.linalg.norm(thumb - finger) <= 2 * r_tube + 0.01  # across the tube, not across the bend
+
+
+def test_best_thumb_stays_within_the_band_when_a_tuple_is_feasible_there(rng):
+    # On the 16 cm lying cylinder the paper's Gr ball (2.45 cm here) reaches well along the axis;
+    # with a tuple feasible near the middle, the best grasp's thumb is within 1 cm of it, and the
+    # grasps stay ordered by score.
+    pts, _ = _top_view_lying_cylinder(rng)
+    for name in ("paper-3f", "robotiq-2f-85", "allegro"):
+        result = detect(pts, name, seed=0)
+        (obj,) = result.objects
+        assert obj.status == "ok", obj.reason
+        thumb = np.array(obj.grasps[0].contacts[0].position)
+        assert abs(thumb[0]) <= ObjectParams().thumb_band_m + 0.002, name  # the middle is x = 0
+        scores = [g.score for g in obj.grasps]
+        assert scores == sorted(scores, reverse=True)
+    wide = detect(pts, "paper-3f", seed=0, params=DetectParams(object=ObjectParams(thumb_band_m=np.inf)))
+    assert max(abs(g.contacts[0].position[0]) for g in wide.objects[0].grasps) > 0.01  # without the band it strays

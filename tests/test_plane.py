@@ -86,3 +86,18 @@ def test_ransac_stops_by_the_standard_rule(rng, monkeypatch):
     assert PlaneParams().min_iterations <= sum(scored) < 200
     assert abs(fast.coefficients[:3] @ full.coefficients[:3]) > 0.99999
     assert abs(fast.coefficients[:3] @ truth[:3]) > 0.999
+
+
+def test_ransac_confidence_is_checked_and_one_means_every_hypothesis(rng):
+    import pytest
+
+    from geograspevo.errors import ConfigError
+
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(ConfigError, match="confidence"):
+            PlaneParams(confidence=bad)
+    with pytest.raises(ConfigError, match="min_iterations"):
+        PlaneParams(min_iterations=0)
+    pts, truth, _ = _plane_scene(rng)
+    plane = fit_plane(pts, PlaneParams(confidence=1.0), seed=0)
+    assert abs(plane.coefficients[:3] @ truth[:3]) > 0.999
