@@ -82,7 +82,7 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert_contacts_supported(g, scene.points[obj.indices])
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    # Measured: paper-3f 19 of 22 fitting objects, robotiq-2f-85 19 of 20, allegro 20 of 22. The
+    # Measured: paper-3f 19 of 20 fitting objects, robotiq-2f-85 20 of 21, allegro 19 of 20. The
     # misses: a bowl whose flat inside bottom joins the table plane (tips would hit the table), a
     # low object whose outline lies within a tip radius of the table, and one with no feasible
     # tuple. The issue asks for
