@@ -63,7 +63,11 @@ def side_candidates(
     """Thumb candidates around the initial point of ``thumb_side`` and finger candidates opposite.
 
     Thumb: voxels within ``Gr`` of the initial point, on its side of the object, whose normal
-    is within ``params.neighbour_normal_max_deg`` of the initial voxel's. Finger k: voxels on the
+    is within ``params.neighbour_normal_max_deg`` of the initial voxel's, and within
+    ``params.thumb_band_m`` of the grasping plane (the mean of the two initial points along
+    ``axis``; ``inf``: the paper's ``Gr`` ball alone). The seed itself is always kept. A side is
+    its outline points (``outline_side``) when given, else the half of the object on that side
+    of the centroid. Finger k: voxels on the
     opposite side, within ``Gr`` of the line through the opposite initial point along ``axis``,
     whose normal does not face the thumb, and whose position along ``axis`` can
     be reached from some thumb candidate with an offset in finger k's aperture range (widened by
