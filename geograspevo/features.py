@@ -107,16 +107,20 @@ def _extent(points: np.ndarray, centroid: np.ndarray) -> float:
     return float(np.linalg.norm(points - centroid, axis=1).max())
 
 
-def _normal_support(cloud: np.ndarray, radius: float) -> np.ndarray:
+def _normal_support(cloud: np.ndarray, radius: float, cache: dict | None = None) -> np.ndarray:
     """The points normals are estimated from: the cloud thinned to one point per cube of edge
     ``radius / NORMAL_SUPPORT_PER_RADIUS`` (the point nearest each cube's mean), at most
-    ``_MAX_NORMAL_POINTS`` of them. A ball then holds about 200 points of a surface however
+    ``_MAX_NORMAL_POINTS`` of them. A ball then holds about 450 points of a surface however
     finely the sensor sampled it: the covariance is as well determined, at a fraction of the
-    neighbour pairs (docs/performance.md)."""
-    rep, _ = voxel_representatives(cloud, radius / NORMAL_SUPPORT_PER_RADIUS)
-    support = cloud[rep]
-    step = max(1, int(np.ceil(support.shape[0] / _MAX_NORMAL_POINTS)))
-    return support[::step]
+    neighbour pairs (docs/performance.md). Built once per radius and kept in ``cache``, if given."""
+    cache = {} if cache is None else cache
+    key = ("support", radius)
+    if key not in cache:
+        rep, _ = voxel_representatives(cloud, radius / NORMAL_SUPPORT_PER_RADIUS)
+        support = cloud[rep]
+        step = max(1, int(np.ceil(support.shape[0] / _MAX_NORMAL_POINTS)))
+        cache[key] = support[::step]
+    return cache[key]
 
 
 def _normals(points: np.ndarray, support: np.ndarray, radius: float, centroid: np.ndarray, extent: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -187,8 +191,8 @@ def object_features(
         points = cloud
     centroid = points.mean(axis=0)
     radius = max(params.normal_radius_factor * leaf, params.normal_radius_min)
-    support = _normal_support(cloud, radius)
-    normals, curvature = _normals(points, support, radius, centroid)
+    cache: dict = {}
+    normals, curvature = _normals(points, _normal_support(cloud, radius, cache), radius, centroid)
     if up is None:  # no table: the paper's PCA major axis
         _, _, axes = orthonormal_axes(points)
         major = axes[0]
@@ -218,7 +222,7 @@ def object_features(
         upright=bool(upright),
         leaf=leaf,
         tree=cKDTree(points),
-        cache={("support", radius): support},
+        cache=cache,
     )
 
 
@@ -401,10 +405,8 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     extra, predicted = outline_points(features, frame)
     radius = max(params.normal_radius_factor * features.leaf, params.normal_radius_min)
     source = features.cloud[frame.outline]
-    key = ("support", radius)
-    if key not in features.cache:
-        features.cache[key] = _normal_support(features.cloud, radius)
-    normals, curvature = _normals(source, features.cache[key], radius, features.centroid, _extent(features.points, features.centroid))
+    support = _normal_support(features.cloud, radius, features.cache)
+    normals, curvature = _normals(source, support, radius, features.centroid, _extent(features.points, features.centroid))
     if predicted.any():  # a mirror image's normal is its source's, mirrored
         u = frame.closing
         normals[predicted] -= 2.0 * np.outer(normals[predicted] @ u, u)

@@ -190,8 +190,6 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
 
 
-
-
 def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[str, int]) -> str:
     """Why one side of one frame has no tuple."""
     if stroke_reason:
@@ -203,6 +201,7 @@ def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[
             "another object" if counts["objects"] and not counts["table"] else "the table or another object")
         return f"{frame.name}: every candidate's fingertip would hit {what}"
     return f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}"
+
 
 def _search_side(feats, frame, gripper, side_index, object_params, outline_side, params, plane, obstacles, object_id,
                  intrinsics, weights, tol, heights, rejected, side_masks, timer):
@@ -226,6 +225,7 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
         if ts is not None and not params.keep_colliding:
             ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id)
     return side, ts, stroke_reason, counts
+
 
 def grasp_object(
     cloud: np.ndarray,
@@ -259,6 +259,12 @@ def grasp_object(
     rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0, "occluded": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
+    # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
+    pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
+    # The thumb near the grasping plane first (both sides); then the paper's whole neighbourhood
+    # of radius Gr, when the band has no tuple, or fewer distinct grasps than asked for
+    # (alternatives ranked after the band's). ``rejected`` counts the last pass.
+    bands = (params.object.thumb_band_m, np.inf) if np.isfinite(params.object.thumb_band_m) else (np.inf,)
     if plane is not None and not params.keep_colliding:
         top = float(np.percentile(signed_distance(cloud, plane), 99))
         need = 0.5 * gripper.tip_size_m + TABLE_CLEARANCE_M
@@ -287,16 +293,11 @@ def grasp_object(
         if frame.width < MIN_WIDTH_M:
             reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
             continue
-        frame_sides, frame_scores = [], []  # the debug view's: the first pass that has tuples
+        frame_sides, frame_scores, frame_reasons = [], [], []  # the debug view's: the first pass that has tuples
+        tried = dict.fromkeys(rejected, 0)
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
             heights = signed_distance(feats.points, plane) if plane is not None else None
-        # The thumb near the grasping plane first (both sides); then the paper's whole
-        # neighbourhood of radius Gr, when the band has no tuple, or fewer distinct grasps than
-        # asked for (alternatives ranked after the band's). ``rejected`` counts the last pass.
-        pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
-        bands = (params.object.thumb_band_m, np.inf) if np.isfinite(params.object.thumb_band_m) else (np.inf,)
-        frame_reasons, tried = [], dict.fromkeys(rejected, 0)
         for tier, band in enumerate(bands):
             if found and len(_nms(_positions(feats, sorted(found, key=_order)), gripper.tip_size_m, pool)) >= pool:
                 break
@@ -345,8 +346,6 @@ def grasp_object(
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
     found.sort(key=_order)
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
-    # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
-    pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
     kept = _nms(_positions(features, found), gripper.tip_size_m, pool)
     quality_params = QualityParams(
         friction=params.friction if params.friction is not None else gripper.friction,
