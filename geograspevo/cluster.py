@@ -1,18 +1,19 @@
-"""Euclidean clustering of the points above the plane: one cluster per object."""
+"""Euclidean clustering of the points above the plane, refined where touching objects meet: one
+cluster per object."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
-from .geometry import voxel_groups, voxel_means
+from .geometry import smallest_eigenvectors, voxel_groups, voxel_means
 from .params import ClusterParams
 
-__all__ = ["Cluster", "euclidean_clusters"]
+__all__ = ["Cluster", "euclidean_clusters", "convex_segments"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,12 +29,19 @@ class Cluster:
         return int(self.indices.size)
 
 
-def euclidean_clusters(points: np.ndarray, params: ClusterParams = ClusterParams()) -> tuple[list[Cluster], int]:
-    """Split (N, 3) points (m) into groups whose members are within ``params.tolerance`` of each other.
+def euclidean_clusters(
+    points: np.ndarray, params: ClusterParams = ClusterParams(), plane: np.ndarray | None = None
+) -> tuple[list[Cluster], int]:
+    """Split (N, 3) points (m, camera frame) into objects.
 
-    The KD-tree search runs on a voxel grid of ``params.voxel`` (connectivity between voxel
-    means), and labels go back to the points. Clusters are ordered by size, largest first,
-    ties by their smallest point index.
+    First the Euclidean components: groups whose members are within ``params.tolerance`` of each
+    other. The KD-tree search runs on a voxel grid of ``params.voxel`` (connectivity between voxel
+    means), and labels go back to the points. With ``params.split`` each component is then cut
+    where two smooth regions meet at a concave crease or a step (:func:`convex_segments`), and a
+    piece that lies inside another's footprint without rising above it (the inside of a cup whose
+    rim the sensor missed) joins it again; both need ``plane``, the table's ``[a, b, c, d]`` with
+    the normal towards the camera, for the second. A cluster never spans two Euclidean components.
+    Clusters are ordered by size, largest first, ties by their smallest point index.
 
     Returns
     -------
@@ -51,11 +59,247 @@ def euclidean_clusters(points: np.ndarray, params: ClusterParams = ClusterParams
     # An unbalanced tree builds faster and finds the same pairs; components need no edge order.
     tree = cKDTree(centres, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(params.tolerance, output_type="ndarray")
+    if params.split and len(pairs):
+        voxel_label = convex_segments(centres, pairs, params, tree)
+        # Small pieces only merge with their neighbours: the pairs between pieces are all they need.
+        between = pairs[voxel_label[pairs[:, 0]] != voxel_label[pairs[:, 1]]]
+        voxel_label = _absorb_small(voxel_label, counts, between, params.min_points)
+    else:
+        voxel_label = _components(centres.shape[0], pairs)
+    if params.split and plane is not None:
+        voxel_label = _join_insides(centres, counts, voxel_label, np.asarray(plane, dtype=np.float64), params)
+    return _clusters(points, voxel_label[inverse], params)
+
+
+def convex_segments(
+    centres: np.ndarray, pairs: np.ndarray, params: ClusterParams = ClusterParams(), tree: cKDTree | None = None
+) -> np.ndarray:
+    """Cut Euclidean components of voxel centres where smooth regions meet concavely.
+
+    1. Normals and surface variation of each centre from the centres within
+       ``params.normal_radius``, oriented towards the camera (the origin).
+    2. Regions: connected sets of low-variation centres whose neighbours (within
+       ``adjacency_voxels`` voxel edges) have normals within ``region_angle_deg`` and lie along
+       both surfaces (the pair's direction within ``tangent_angle_deg`` of each tangent plane).
+       Creases and steps have high variation or fail one of the tests, so they bound regions.
+       Every other centre joins the region nearest to it along the surface (shortest path over
+       the region-neighbour pairs, then over all pairs).
+    3. Two regions join when at least ``boundary_vote`` of the centre pairs between them (within
+       the tolerance) are smooth (normals within ``boundary_angle_deg``, the pair along both
+       surfaces) or convex, ``(n_i - n_j) . (x_i - x_j) > 0`` with normals further apart than
+       that. Parallel normals across a step are neither: there the sign of the convexity test
+       is noise. A vote, not a single pair, decides, so sensor noise along a crease does not weld two objects together.
+
+    Parameters
+    ----------
+    centres : (V, 3) float64
+        Voxel centres, m, camera frame.
+    pairs : (P, 2) int
+        All centre pairs within ``params.tolerance``.
+    tree : cKDTree of ``centres``, optional
+        Reused for the short-range pairs.
+
+    Returns
+    -------
+    (V,) int64
+        Segment of each centre, numbered from 0. Segments refine the Euclidean components of
+        ``pairs``: every join below runs along one of them.
+    """
+    adjacency = params.adjacency_voxels * params.voxel
+    tree = tree if tree is not None else cKDTree(centres, balanced_tree=False, compact_nodes=False)
+    near = tree.query_pairs(min(max(params.normal_radius, adjacency), params.tolerance), output_type="ndarray")
+    offset = centres[near[:, 0]] - centres[near[:, 1]]
+    dist = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    in_radius = dist <= params.normal_radius
+    normals, variation = _pair_normals(centres, near[in_radius, 0], near[in_radius, 1])
+    label = _regions(centres, pairs, near, offset, dist, normals, variation, params)
+    return _join_convex(centres, pairs, label, normals, params)
+
+
+def _agree(na: np.ndarray, nb: np.ndarray, d: np.ndarray, length: np.ndarray, angle_deg: float, tangent_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """For pairs with normals (na, nb) and d = x_a - x_b of the given length: whether the normals
+    agree within angle_deg, and whether the pair runs along both surfaces (within tangent_deg of
+    both tangent planes), not across a step."""
+    along = np.maximum(np.abs(np.einsum("ij,ij->i", na, d)), np.abs(np.einsum("ij,ij->i", nb, d)))
+    return np.einsum("ij,ij->i", na, nb) >= np.cos(np.radians(angle_deg)), along < np.sin(np.radians(tangent_deg)) * length
+
+
+def _regions(
+    centres: np.ndarray, pairs: np.ndarray, near: np.ndarray, offset: np.ndarray, dist: np.ndarray,
+    normals: np.ndarray, variation: np.ndarray, params: ClusterParams,
+) -> np.ndarray:
+    """Smooth regions of the centres (step 2 of :func:`convex_segments`): the label of every
+    centre, numbered from 0."""
     n = centres.shape[0]
+    adjacency = params.adjacency_voxels * params.voxel
+    ni, nj = near[:, 0], near[:, 1]
+    flat = variation < params.region_curvature_max
+    short = np.flatnonzero((dist <= adjacency) & flat[ni] & flat[nj])
+    parallel, tangent = _agree(normals[ni[short]], normals[nj[short]], offset[short], dist[short], params.region_angle_deg, params.tangent_angle_deg)
+    region = _components(n, near[short[parallel & tangent]])
+    label = np.where(flat & (np.bincount(region, minlength=n)[region] >= params.region_min_voxels), region, -1)
+    if (label >= 0).any():
+        # Every other centre joins the region nearest along the surface; only pairs with an
+        # unlabelled end can lie on such a path.
+        short_pairs = dist <= adjacency
+        for edges, length in ((near[short_pairs], dist[short_pairs]), (pairs, None)):
+            open_ = (label[edges[:, 0]] < 0) | (label[edges[:, 1]] < 0)
+            if not open_.any():
+                break
+            edges = edges[open_]
+            length = length[open_] if length is not None else _lengths(centres, edges)
+            graph = csr_matrix((length, (edges[:, 0], edges[:, 1])), shape=(n, n))
+            _, _, source = dijkstra(graph, directed=False, indices=np.flatnonzero(label >= 0), min_only=True, return_predecessors=True)
+            reached = (label < 0) & (source >= 0)
+            label[reached] = label[source[reached]]
+    lone = label < 0
+    if lone.any():  # no region in reach: the Euclidean components of what is left
+        both = lone[pairs[:, 0]] & lone[pairs[:, 1]]
+        label[lone] = n + _components(n, pairs[both])[lone]
+    _, label = np.unique(label, return_inverse=True)
+    return label
+
+
+def _boundary_votes(centres: np.ndarray, pairs: np.ndarray, label: np.ndarray, normals: np.ndarray, params: ClusterParams):
+    """Per pair of touching labels (step 3 of :func:`convex_segments`): the labels (B, 2), the
+    number of centre pairs between them and the share of those that are smooth or convex."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    cross = np.flatnonzero(label[i] != label[j])
+    a, b = i[cross], j[cross]
+    d = centres[a] - centres[b]
+    parallel, tangent = _agree(normals[a], normals[b], d, np.linalg.norm(d, axis=1), params.boundary_angle_deg, params.tangent_angle_deg)
+    convex = np.einsum("ij,ij->i", normals[a] - normals[b], d) > 0
+    ok = (parallel & tangent) | (convex & ~parallel)  # parallel but not tangent: a step
+    la, lb = label[a], label[b]
+    n_labels = int(label.max()) + 1 if label.size else 0
+    key = np.minimum(la, lb).astype(np.int64) * n_labels + np.maximum(la, lb)
+    boundary, which, total = np.unique(key, return_inverse=True, return_counts=True)
+    share = np.bincount(which, weights=ok, minlength=boundary.size) / np.maximum(total, 1)
+    return np.c_[boundary // max(n_labels, 1), boundary % max(n_labels, 1)], total, share
+
+
+def _join_convex(centres: np.ndarray, pairs: np.ndarray, label: np.ndarray, normals: np.ndarray, params: ClusterParams) -> np.ndarray:
+    touching, _, share = _boundary_votes(centres, pairs, label, normals, params)
+    return _components(int(label.max()) + 1, touching[share >= params.boundary_vote])[label]
+
+
+def _lengths(centres: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1)
+
+
+def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normals (towards the origin) and surface variation of (V, 3) centres from neighbour pairs.
+
+    Each centre's neighbourhood is itself and its partners in the pairs ``(i, j)``. The sums of
+    the moments ``(1, q, q q^T)``, ``q`` taken about the centres' mean, come from one sparse
+    product, so no second KD-tree search is needed. A centre with fewer than 3 neighbours gets
+    variation 1 (no surface).
+    """
+    n = centres.shape[0]
+    rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
+    member = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))  # a COO product needs no sort
+    q = centres - centres.mean(axis=0)
+    upper = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    sums = member @ np.column_stack([np.ones(n), q, *(q[:, k] * q[:, l] for k, l in upper)])
+    count = sums[:, 0]
+    mean = sums[:, 1:4] / count[:, None]
+    cov = np.empty((n, 3, 3))
+    for c, (k, l) in enumerate(upper):
+        cov[:, k, l] = cov[:, l, k] = sums[:, 4 + c] / count - mean[:, k] * mean[:, l]
+    w, normals = smallest_eigenvectors(cov)
+    normals[np.einsum("ij,ij->i", normals, centres) > 0] *= -1.0
+    total = w.sum(axis=1)
+    variation = np.where((count >= 3) & (total > 0), w[:, 0] / np.where(total > 0, total, 1.0), 1.0)
+    return normals, variation
+
+
+def _components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Connected components of n nodes joined by (P, 2) pairs, numbered from 0."""
     edges = (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])) if len(pairs) else (n, n)
-    graph = csr_matrix(edges, shape=(n, n), dtype=np.int8)
-    _, voxel_label = connected_components(graph, directed=False)
-    label = voxel_label[inverse]
+    return connected_components(csr_matrix(edges, shape=(n, n), dtype=np.int8), directed=False)[1]
+
+
+def _absorb_small(label: np.ndarray, counts: np.ndarray, pairs: np.ndarray, min_points: int, rounds: int = 5) -> np.ndarray:
+    """Pieces below ``min_points`` points join the neighbour they share the most pairs with.
+
+    Only pieces cut out of a larger component have such neighbours; noise stays noise.
+    """
+    i, j = pairs[:, 0], pairs[:, 1]
+    for _ in range(rounds):
+        size = np.bincount(label, weights=counts)
+        a, b = label[i], label[j]
+        x = (a != b) & ((size[a] < min_points) | (size[b] < min_points))
+        if not x.any():
+            break
+        src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
+        keep = size[src] < min_points
+        src, dst = src[keep], dst[keep]
+        n_labels = size.size
+        link, shared = np.unique(src.astype(np.int64) * n_labels + dst, return_counts=True)
+        s, d = link // n_labels, link % n_labels
+        best = np.lexsort((d, -size[d], -shared, s))  # most pairs, then the larger, then the lower id
+        s, d = s[best], d[best]
+        first = np.r_[True, s[1:] != s[:-1]]
+        label = _components(n_labels, np.c_[s[first], d[first]])[label]
+    return label
+
+
+def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, plane: np.ndarray, params: ClusterParams) -> np.ndarray:
+    """Join the inside of a cup or bowl to its wall.
+
+    A piece (of at least ``min_points`` points) is a round wall if its footprint, its centres
+    projected on the table, fits a circle of radius at most ``container_radius_max`` with an RMS
+    residual of at most ``container_roundness`` times the radius. Another piece with at least
+    ``container_overlap`` of its footprint inside that circle, whose top (98th height
+    percentile) does not rise above the wall's by more than ``container_margin``, is what the
+    camera sees over the rim, which depth sensors often miss: the two become one. Pieces need
+    not touch: a bowl's inside and outside are often centimetres apart in the cloud. An object
+    standing in or on another rises above it and stays apart; one beside a can lies outside its
+    circle.
+    """
+    scale = np.linalg.norm(plane[:3])
+    normal = plane[:3] / scale
+    height = centres @ normal + plane[3] / scale
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    flat = np.c_[centres @ e1, centres @ np.cross(normal, e1)]
+    n_labels = int(label.max()) + 1
+    size = np.bincount(label, weights=counts, minlength=n_labels)
+    voxels = np.bincount(label, minlength=n_labels)
+    order = np.argsort(label, kind="stable")
+    starts = np.r_[0, np.cumsum(voxels)]
+    pieces = [k for k in range(n_labels) if size[k] >= params.min_points]
+    top = {k: np.percentile(height[order[starts[k] : starts[k + 1]]], 98) for k in pieces}
+    join = []
+    for wall in pieces:
+        foot = flat[order[starts[wall] : starts[wall + 1]]]
+        centre, radius, rms = _fit_circle(foot)
+        if not (radius <= params.container_radius_max and rms <= params.container_roundness * radius):
+            continue
+        inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
+        share = np.bincount(label, weights=inside, minlength=n_labels) / np.maximum(voxels, 1)
+        for k in pieces:
+            if k != wall and share[k] >= params.container_overlap and top[k] <= top[wall] + params.container_margin:
+                join.append((wall, k))
+    if not join:
+        return label
+    return _components(n_labels, np.array(join))[label]
+
+
+def _fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least-squares (algebraic) circle through (K, 2) points: centre, radius, RMS radial residual."""
+    shift = xy.mean(axis=0)
+    q = xy - shift
+    a = np.c_[q, np.ones(len(q))]
+    sol, *_ = np.linalg.lstsq(a, (q**2).sum(axis=1), rcond=None)
+    centre = sol[:2] / 2.0
+    radius = float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+    rms = float(np.sqrt(np.mean((np.linalg.norm(q - centre, axis=1) - radius) ** 2)))
+    return centre + shift, radius, rms
+
+
+def _clusters(points: np.ndarray, label: np.ndarray, params: ClusterParams) -> tuple[list[Cluster], int]:
+    """Clusters from per-point labels, largest first, ties by their smallest point index."""
     sizes = np.bincount(label)
     first = np.full(sizes.size, points.shape[0], dtype=np.int64)
     np.minimum.at(first, label, np.arange(points.shape[0]))
@@ -64,6 +308,8 @@ def euclidean_clusters(points: np.ndarray, params: ClusterParams = ClusterParams
     starts = np.r_[0, np.cumsum(sizes)]
     clusters, n_small = [], 0
     for lab in order:
+        if sizes[lab] == 0:
+            continue
         if sizes[lab] < params.min_points:
             n_small += 1
             continue

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "unit", "orthonormal_axes", "SightLines"]
+__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "smallest_eigenvectors", "unit", "orthonormal_axes", "SightLines"]
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # the six entries of a symmetric 3x3
@@ -184,6 +184,50 @@ def ball_covariances(centres: np.ndarray, points: np.ndarray, radius: float) -> 
         cov[:, i, j] = cov[:, j, i] = total[:, 4 + col] / safe - mean[:, i] * mean[:, j]
     cov[count < 3] = 0.0
     return cov, count
+
+
+def smallest_eigenvectors(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and the unit eigenvector of the smallest one, of (M, 3, 3) symmetric matrices.
+
+    Closed form, several times faster than ``numpy.linalg.eigh`` on many small matrices: the
+    eigenvalues by the trigonometric solution of the characteristic cubic, the vector as the
+    largest cross product of two rows of ``cov - w0 I`` (they span the plane orthogonal to it).
+    The eigenvalues carry an absolute error of about 1e-15 of the largest one where they are
+    distinct, and up to about 1e-8 of it near a repeated root (the cubic's double root is
+    ill-conditioned); the vector's error is that divided by the gap between the two smallest.
+    Where that gap vanishes (a line, a point, an all-zero matrix) the vector is some unit vector
+    of the smallest eigenspace, as with ``eigh``. tests/test_geometry.py compares both.
+
+    Returns
+    -------
+    w : (M, 3) float64
+    v : (M, 3) float64
+    """
+    a = np.asarray(cov, dtype=np.float64)
+    m = a.shape[0]
+    off = a[:, 0, 1] ** 2 + a[:, 0, 2] ** 2 + a[:, 1, 2] ** 2
+    mean = np.trace(a, axis1=1, axis2=2) / 3.0
+    diag = a[:, [0, 1, 2], [0, 1, 2]] - mean[:, None]
+    spread = np.sqrt(((diag**2).sum(axis=1) + 2.0 * off) / 6.0)
+    scale = np.where(spread > 0, spread, 1.0)
+    b = (a - mean[:, None, None] * np.eye(3)) / scale[:, None, None]
+    half_det = np.clip(np.linalg.det(b) / 2.0, -1.0, 1.0)
+    phi = np.arccos(half_det) / 3.0
+    top = mean + 2.0 * spread * np.cos(phi)
+    low = mean + 2.0 * spread * np.cos(phi + 2.0 * np.pi / 3.0)
+    w = np.sort(np.stack([low, 3.0 * mean - top - low, top], axis=1), axis=1)
+    shifted = a - w[:, 0, None, None] * np.eye(3)
+    r0, r1, r2 = shifted[:, 0], shifted[:, 1], shifted[:, 2]
+    crosses = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=1)
+    norms = np.einsum("mkj,mkj->mk", crosses, crosses)
+    best = np.argmax(norms, axis=1)
+    rows = np.arange(m)
+    length = np.sqrt(norms[rows, best])
+    v = crosses[rows, best] / np.where(length > 0, length, 1.0)[:, None]
+    weak = length <= 1e-12 * np.maximum(w[:, 2], 1e-300) ** 2
+    if weak.any():  # repeated smallest eigenvalue: eigh picks a vector of that eigenspace
+        v[weak] = np.linalg.eigh(a[weak])[1][:, :, 0]
+    return w, v
 
 
 def orthonormal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

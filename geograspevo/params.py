@@ -74,6 +74,33 @@ class ClusterParams:
     min_points: int = 150  # smaller clusters are noise
     max_points: int = 400_000
     max_extent: float = 0.6  # clusters larger than this (m, bounding-box diagonal) are not objects
+    # Touching objects: each Euclidean cluster is split where two smooth regions meet at a concave
+    # crease or a step (docs/algorithm.md, section 1). False keeps the plain Euclidean clusters.
+    split: bool = True
+    normal_radius: float = 0.01  # voxel normals from the voxel centres within this, m
+    region_curvature_max: float = 0.04  # voxels of higher surface variation are creases, not region seeds
+    region_angle_deg: float = 10.0  # neighbouring voxels of one region: normals within this
+    region_min_voxels: int = 8  # smaller regions are absorbed by their neighbours
+    adjacency_voxels: float = 2.5  # region neighbours lie within this many voxel edges
+    boundary_angle_deg: float = 15.0  # a boundary pair is smooth if its normals are within this (convex only if not)...
+    tangent_angle_deg: float = 25.0  # ...and the pair runs along both surfaces (within this), not across a step
+    boundary_vote: float = 0.6  # regions join when at least this share of their boundary pairs is convex or smooth
+    # The inside of a cup or bowl, seen over a rim the sensor missed, rejoins its wall:
+    container_roundness: float = 0.2  # a round wall's footprint fits a circle within this RMS share of its radius...
+    container_radius_max: float = 0.15  # ...of at most this radius, m
+    container_overlap: float = 0.85  # a piece with this share of its footprint in that circle...
+    container_margin: float = 0.02  # ...and its top not above the wall's by more than this (m) is its inside
+
+    def __post_init__(self) -> None:
+        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
+        for name in ("boundary_vote", "container_overlap"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"cluster.{name}: expected a number in [0, 1], got {getattr(self, name)!r}")
+        for name in ("region_angle_deg", "boundary_angle_deg", "tangent_angle_deg"):
+            if not 0.0 <= getattr(self, name) <= 90.0:
+                raise ConfigError(f"cluster.{name}: expected an angle in [0, 90] degrees, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)

@@ -435,10 +435,12 @@ def detect(
 
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
-            warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass skipped")
+            warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
             filtered = np.arange(points.shape[0])
+            camera_frame = False
         else:
             filtered = np.flatnonzero(band_pass(points, params.filter))
+            camera_frame = True
     if filtered.size == 0:
         raise GeometryError(
             f"no point lies inside the band-pass box (x {params.filter.x_min}..{params.filter.x_max}, "
@@ -459,7 +461,12 @@ def detect(
             up = None
     cand_idx = np.flatnonzero(candidate)
     with timer("cluster"):
-        clusters, n_small = euclidean_clusters(kept[cand_idx], params.cluster)
+        cluster_params = params.cluster
+        if camera_frame is False and cluster_params.split:  # the split orients normals towards the camera
+            cluster_params = dataclasses.replace(cluster_params, split=False)
+        clusters, n_small = euclidean_clusters(
+            kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None
+        )
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
     objects = []

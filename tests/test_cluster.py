@@ -32,3 +32,164 @@ def test_too_large_cluster_is_reported(rng):
 
 def test_empty():
     assert euclidean_clusters(np.zeros((0, 3))) == ([], 0)
+
+
+# --------------------------------------------------------------------------- touching objects
+# Views rendered from meshes with Open3D's RaycastingScene (geograspevo.synth.render_depth), with
+# depth noise of 0.5 mm at 1 m growing with the square of the depth: the answer (which mesh
+# each point came from) is known by construction.
+
+from geograspevo.cluster import convex_segments  # noqa: E402
+from geograspevo.errors import ConfigError  # noqa: E402
+from geograspevo.geometry import voxel_groups, voxel_means  # noqa: E402
+from geograspevo.io import Intrinsics, depth_to_points  # noqa: E402
+
+import pytest  # noqa: E402
+
+INTR = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+
+
+def _box(x0, x1, y0, y1, z0, z1):
+    v = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], dtype=float)
+    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, t
+
+
+def _rings(radii_heights, n=64):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return [np.c_[r * np.cos(a), r * np.sin(a), np.full(n, z)] for r, z in radii_heights]
+
+
+def _bands(first_ring, n_bands, n=64):
+    t = []
+    for s in range(first_ring, first_ring + n_bands):
+        for k in range(n):
+            p, q = s * n + k, s * n + (k + 1) % n
+            t += [[p, q, p + n], [q, q + n, p + n]]
+    return t
+
+
+def _can(cx, cy, r, z0, z1, n=64):
+    v = np.concatenate(_rings([(r, z0), (r, z1)], n) + [np.array([[0.0, 0, z0], [0.0, 0, z1]])])
+    t = _bands(0, 1, n) + [[2 * n, (k + 1) % n, k] for k in range(n)] + [[2 * n + 1, n + k, n + (k + 1) % n] for k in range(n)]
+    return v + [cx, cy, 0], np.array(t)
+
+
+def _lying_can(r, length, n=64):
+    v, t = _can(0, 0, r, -length / 2, length / 2, n)
+    return np.c_[v[:, 2], v[:, 0], v[:, 1] + r], t  # axis along x, resting on z = 0
+
+
+def _cup(r, wall, height, bottom, rim=True, n=64):
+    """An open cup: outer wall, rim ring (optional: sensors often miss it), inner wall, bottom."""
+    v = np.concatenate(_rings([(r, 0), (r, height), (r - wall, height), (r - wall, bottom)], n) + [np.array([[0.0, 0, 0], [0.0, 0, bottom]])])
+    t = _bands(0, 1, n) + (_bands(1, 1, n) if rim else []) + _bands(2, 1, n)
+    t += [[4 * n, (k + 1) % n, k] for k in range(n)] + [[4 * n + 1, 3 * n + k, 3 * n + (k + 1) % n] for k in range(n)]
+    return v, np.array(t)
+
+
+def _view(meshes, rng, azimuth_deg, elevation_deg=50.0, distance=0.75):
+    """Points (camera frame), the mesh index of each, and the table plane [a, b, c, d] towards the camera."""
+    from geograspevo.synth import render_depth
+
+    e, az = np.radians(elevation_deg), np.radians(azimuth_deg)
+    eye = distance * np.array([np.cos(e) * np.cos(az), np.cos(e) * np.sin(az), np.sin(e)])
+    z = -eye / np.linalg.norm(eye)
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    table2cam = np.stack([x, np.cross(z, x), z])
+    depth, mesh, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in meshes], INTR)
+    depth = np.where(depth > 0, depth + rng.normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
+    points, pixels = depth_to_points(depth, INTR)
+    normal = table2cam @ [0, 0, 1.0]
+    return points, mesh.reshape(-1)[pixels], np.r_[normal, normal @ (table2cam @ eye)]
+
+
+def _objects(clusters, truth):
+    """Per cluster, the share of its points from its main mesh."""
+    return [np.bincount(truth[c.indices]).max() / c.n_points for c in clusters]
+
+
+TOUCHING = {
+    "can on a box": [_box(-0.1, 0.1, -0.075, 0.075, 0, 0.05), _can(0, 0, 0.035, 0.05, 0.15)],
+    "can beside a box": [_box(-0.1, 0.0, -0.05, 0.05, 0, 0.08), _can(0.035, 0.0, 0.035, 0, 0.12)],
+    "short box in front of a tall one": [_box(-0.06, 0.06, -0.03, 0.03, 0, 0.05), _box(-0.05, 0.05, 0.03, 0.09, 0, 0.12)],
+}
+
+
+@pytest.mark.parametrize("name", sorted(TOUCHING))
+def test_touching_objects_are_split(rng, name):
+    points, truth, plane = _view(TOUCHING[name], rng, azimuth_deg=-60)
+    whole, _ = euclidean_clusters(points, ClusterParams(split=False), plane)
+    assert len(whole) == 1  # one Euclidean component: the plain clustering merges them
+    clusters, _ = euclidean_clusters(points, ClusterParams(), plane)
+    assert len(clusters) == 2
+    assert min(_objects(clusters, truth)) > 0.95
+    assert sum(c.n_points for c in clusters) > 0.97 * points.shape[0]
+
+
+SINGLE = {
+    "box": _box(-0.05, 0.05, -0.04, 0.04, 0, 0.15),
+    "standing can": _can(0, 0, 0.035, 0, 0.12),
+    "lying can": _lying_can(0.035, 0.12),
+    "cup": _cup(0.04, 0.003, 0.09, 0.006),
+    "cup without its rim": _cup(0.04, 0.004, 0.09, 0.006, rim=False),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SINGLE))
+@pytest.mark.parametrize("azimuth", [-90, 0, 45])
+def test_single_objects_stay_whole(rng, name, azimuth):
+    points, _, plane = _view([SINGLE[name]], rng, azimuth_deg=azimuth)
+    clusters, _ = euclidean_clusters(points, ClusterParams(), plane)
+    assert [c.n_points for c in clusters] == [points.shape[0]]
+
+
+def test_the_inside_of_a_rimless_cup_needs_the_plane(rng):
+    """Without its rim the cup's inside is cut from its wall; the round-wall test rejoins them."""
+    points, _, plane = _view([_cup(0.04, 0.004, 0.09, 0.006, rim=False)], rng, azimuth_deg=0, elevation_deg=40)
+    assert len(euclidean_clusters(points, ClusterParams(), None)[0]) == 2
+    assert len(euclidean_clusters(points, ClusterParams(), plane)[0]) == 1
+
+
+def test_a_can_inside_a_round_wall_but_above_it_stays_apart(rng):
+    """A tall can standing in a rimless cup rises above the wall: two objects."""
+    cup = _cup(0.06, 0.004, 0.05, 0.006, rim=False)
+    points, truth, plane = _view([cup, _can(0, 0, 0.02, 0.006, 0.15)], rng, azimuth_deg=0, elevation_deg=60)
+    clusters, _ = euclidean_clusters(points, ClusterParams(), plane)
+    owners = {int(np.bincount(truth[c.indices]).argmax()) for c in clusters if c.n_points > 300}
+    assert owners == {0, 1}
+
+
+def test_segments_refine_the_euclidean_components(rng):
+    pts = np.concatenate([rng.normal(scale=0.02, size=(4000, 3)) + [x, 0, 0.8] for x in (-0.2, 0.0, 0.2)])
+    params = ClusterParams()
+    inverse, counts = voxel_groups(pts, params.voxel)
+    centres = voxel_means(pts, inverse, counts)
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(centres).query_pairs(params.tolerance, output_type="ndarray")
+    plain = euclidean_clusters(pts, ClusterParams(split=False, min_points=1))[0]
+    component = np.empty(pts.shape[0], dtype=int)
+    for k, c in enumerate(plain):
+        component[c.indices] = k
+    segment = convex_segments(centres, pairs, params)[inverse]
+    for s in np.unique(segment):
+        assert np.unique(component[segment == s]).size == 1
+    np.testing.assert_array_equal(segment, convex_segments(centres, pairs, params)[inverse])  # deterministic
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"tolerance": 0.0}, "cluster.tolerance"),
+        ({"normal_radius": -0.01}, "cluster.normal_radius"),
+        ({"boundary_vote": 1.5}, r"cluster.boundary_vote: expected a number in \[0, 1\]"),
+        ({"tangent_angle_deg": 120.0}, "cluster.tangent_angle_deg"),
+        ({"container_radius_max": 0.0}, "cluster.container_radius_max"),
+    ],
+)
+def test_cluster_params_are_checked(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        ClusterParams(**kwargs)

@@ -21,13 +21,14 @@ def test_osd_plane_is_the_table(shared_data, name):
     assert np.mean((labels >= 1) & (labels <= 9)) >= 0.95
 
 
-@pytest.mark.parametrize("name", ["osd_learn0", "osd_learn33"])
+@pytest.mark.parametrize("name", ["osd_learn0", "osd_learn17", "osd_learn25", "osd_learn33", "osd_test43", "osd_test60"])
 def test_osd_each_object_becomes_one_cluster(shared_data, name):
     """Each ground-truth object is one cluster with >= 90 % of its points from that object.
 
-    OSD labels an object's parts 10k+j; where the view splits an object into parts farther
-    apart than the clustering tolerance (learn33's object 3: 3.4 cm), each part is its own
-    cluster and must be pure.
+    OSD labels an object's parts 10k+j. Touching and stacked objects (learn17, learn25, test43,
+    test60) are one Euclidean component and must be split; a bowl whose view falls into an
+    inside and an outside 3.4 cm apart (learn33's object 3, test43's object 7) must be one.
+    With plain Euclidean clusters (ClusterParams(split=False)) only learn0 passes.
     """
     scene, result = _osd(shared_data, name)
     labels = scene.labels
@@ -49,6 +50,11 @@ def test_osd_each_object_becomes_one_cluster(shared_data, name):
     for obj in result.objects:
         owners = labels[obj.indices] // 10
         assert np.mean(owners == np.bincount(owners[owners >= 1]).argmax()) >= 0.9
+    # and each object's parts share one cluster
+    for obj_label in np.unique(parts // 10):
+        ids, counts = np.unique(cluster_of[(labels // 10 == obj_label) & (labels >= 10)], return_counts=True)
+        counts = np.where(ids >= 0, counts, 0)
+        assert counts.max() >= 0.85 * counts.sum(), f"object {obj_label} split into {dict(zip(ids, counts))}"
 
 
 # Reasons that say an object does not fit the gripper: none of its grasps could exist.
