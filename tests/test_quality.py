@@ -10,7 +10,6 @@ import dataclasses
 import itertools
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -551,20 +550,14 @@ def test_grasp_input_rejected(function, positions, normals, centroid, lam, match
         function(positions, normals, centroid, lam)
 
 
-def test_five_contacts_are_cheap():
-    """The pipeline evaluates up to 4 * top_k grasps per object: one must take a few ms, not tens.
+def test_five_soft_contacts_round_a_cylinder_close():
+    """Five soft contacts, the thumb opposite four fingers spread along the axis, are in closure.
 
-    The fastest of 15 runs is compared, so that other processes on the machine do not make it fail;
-    it is about 4.5 ms for 5 soft contacts with m = 8 on an idle core.
+    (Its cost, a few ms per grasp, is measured by the benchmark's "quality" column,
+    docs/performance.md, not here: timings do not belong in unit tests on a shared machine.)
     """
     p, n = cylinder_contacts(
         np.pi + np.radians([180.0, -15.0, -5.0, 5.0, 15.0]), heights=[0.0, -0.03, -0.01, 0.01, 0.03]
     )
-    grasp_quality(p, n, np.zeros(3), cylinder_lambda())  # warm up
-    times = []
-    for _ in range(15):
-        start = time.perf_counter()
-        q = grasp_quality(p, n, np.zeros(3), cylinder_lambda())
-        times.append(time.perf_counter() - start)
+    q = grasp_quality(p, n, np.zeros(3), cylinder_lambda())
     assert q.force_closure and q.epsilon > EPSILON_MIN
-    assert min(times) < 0.02  # seconds
