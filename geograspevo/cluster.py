@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from .geometry import smallest_eigenvectors, voxel_groups, voxel_means
 from .params import ClusterParams
@@ -66,8 +66,11 @@ def euclidean_clusters(
         voxel_label = _absorb_small(voxel_label, counts, between, params.min_points)
     else:
         voxel_label = _components(centres.shape[0], pairs)
+        between = pairs[:0]
     if params.split and plane is not None:
-        voxel_label = _join_insides(centres, counts, voxel_label, np.asarray(plane, dtype=np.float64), params)
+        plane = np.asarray(plane, dtype=np.float64)
+        voxel_label = _join_insides(centres, counts, voxel_label, plane, params)
+        voxel_label = _absorb_slivers(centres, counts, between, voxel_label, plane, params)
     return _clusters(points, voxel_label[inverse], params)
 
 
@@ -255,7 +258,9 @@ def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, pl
     camera sees over the rim, which depth sensors often miss: the two become one. Pieces need
     not touch: a bowl's inside and outside are often centimetres apart in the cloud. An object
     standing in or on another rises above it and stays apart; one beside a can lies outside its
-    circle.
+    circle. The same holds for a piece of less than ``container_small_share`` of another's
+    points inside the convex hull of its footprint, whatever its shape: a sliver of a bowl's
+    bottom cut off at the concave crease where it meets the wall.
     """
     scale = np.linalg.norm(plane[:3])
     normal = plane[:3] / scale
@@ -273,17 +278,58 @@ def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, pl
     join = []
     for wall in pieces:
         foot = flat[order[starts[wall] : starts[wall + 1]]]
+        lower = [k for k in pieces if k != wall and top[k] <= top[wall] + params.container_margin]
+        small = [k for k in lower if size[k] < params.container_small_share * size[wall]]
         centre, radius, rms = _fit_circle(foot)
-        if not (radius <= params.container_radius_max and rms <= params.container_roundness * radius):
+        if radius <= params.container_radius_max and rms <= params.container_roundness * radius:
+            inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
+        elif small and len(foot) >= 3:
+            inside = np.zeros(len(flat), dtype=bool)
+            try:
+                facets = ConvexHull(foot).equations  # (F, 3): inside where a x + b y + c <= 0 for all
+            except QhullError:  # a collinear footprint encloses nothing
+                continue
+            lower = small
+            members = np.concatenate([order[starts[k] : starts[k + 1]] for k in small])
+            inside[members] = np.all(flat[members] @ facets[:, :2].T + facets[:, 2] <= params.voxel, axis=1)
+        else:
             continue
-        inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
         share = np.bincount(label, weights=inside, minlength=n_labels) / np.maximum(voxels, 1)
-        for k in pieces:
-            if k != wall and share[k] >= params.container_overlap and top[k] <= top[wall] + params.container_margin:
-                join.append((wall, k))
+        join += [(wall, k) for k in lower if share[k] >= params.container_overlap]
     if not join:
         return label
     return _components(n_labels, np.array(join))[label]
+
+
+def _absorb_slivers(
+    centres: np.ndarray, counts: np.ndarray, pairs: np.ndarray, label: np.ndarray, plane: np.ndarray, params: ClusterParams
+) -> np.ndarray:
+    """A piece whose top (98th height percentile) is within ``sliver_height`` of the table and
+    which holds fewer than ``container_small_share`` of the points of a piece it touches joins
+    the touching piece it shares the most pairs with: mixed pixels and table bumps at an
+    object's foot, cut off at the concave crease where they meet it, are not objects."""
+    scale = np.linalg.norm(plane[:3])
+    height = centres @ (plane[:3] / scale) + plane[3] / scale
+    n_labels = int(label.max()) + 1
+    size = np.bincount(label, weights=counts, minlength=n_labels)
+    top = np.full(n_labels, np.inf)
+    order = np.argsort(label, kind="stable")
+    starts = np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
+    for k in np.flatnonzero(size > 0):
+        top[k] = np.percentile(height[order[starts[k] : starts[k + 1]]], 98)
+    a, b = label[pairs[:, 0]], label[pairs[:, 1]]
+    x = a != b
+    src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
+    keep = (top[src] <= params.sliver_height) & (size[src] < params.container_small_share * size[dst])
+    if not keep.any():
+        return label
+    src, dst = src[keep], dst[keep]
+    link, shared = np.unique(src.astype(np.int64) * n_labels + dst, return_counts=True)
+    s, d = link // n_labels, link % n_labels
+    best = np.lexsort((d, -shared, s))
+    s, d = s[best], d[best]
+    first = np.r_[True, s[1:] != s[:-1]]
+    return _components(n_labels, np.c_[s[first], d[first]])[label]
 
 
 def _fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:

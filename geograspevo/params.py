@@ -90,12 +90,14 @@ class ClusterParams:
     container_radius_max: float = 0.15  # ...of at most this radius, m
     container_overlap: float = 0.85  # a piece with this share of its footprint in that circle...
     container_margin: float = 0.02  # ...and its top not above the wall's by more than this (m) is its inside
+    container_small_share: float = 0.1  # a piece of fewer points than this share of another's, in its footprint hull and not above it, too
+    sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
 
     def __post_init__(self) -> None:
-        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max"):
+        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "sliver_height"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
-        for name in ("boundary_vote", "container_overlap"):
+        for name in ("boundary_vote", "container_overlap", "container_small_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"cluster.{name}: expected a number in [0, 1], got {getattr(self, name)!r}")
         for name in ("region_angle_deg", "boundary_angle_deg", "tangent_angle_deg"):

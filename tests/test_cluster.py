@@ -193,3 +193,29 @@ def test_segments_refine_the_euclidean_components(rng):
 def test_cluster_params_are_checked(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         ClusterParams(**kwargs)
+
+
+def test_a_low_sliver_at_an_objects_foot_joins_it_but_a_flat_object_does_not():
+    """Pieces as the split leaves them (labels given): a box's wall, and beside its foot a low
+    piece touching it. Table: z = 0, normal +z towards a camera above."""
+    from scipy.spatial import cKDTree
+
+    from geograspevo.cluster import _absorb_slivers
+
+    grid = np.arange(0.0, 0.1, 0.004)
+    wall = np.array([[x, 0.0, z] for x in grid for z in np.arange(0.0, 0.15, 0.004)])  # 975 centres
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    params = ClusterParams()
+
+    def joined(low: np.ndarray) -> bool:
+        centres = np.vstack([wall, low])
+        counts = np.ones(len(centres))
+        label = np.r_[np.zeros(len(wall), dtype=int), np.ones(len(low), dtype=int)]
+        pairs = cKDTree(centres).query_pairs(params.tolerance, output_type="ndarray")
+        return np.unique(_absorb_slivers(centres, counts, pairs, label, plane, params)).size == 1
+
+    sliver = np.array([[x, -0.004, z] for x in grid for z in (0.004, 0.012)])  # 50 centres, 5 % of the wall, 1.2 cm high
+    assert joined(sliver)
+    assert not joined(sliver + [0.0, 0.0, 0.03])  # as small, but 4.2 cm high: an object on its own
+    book = np.array([[x, -y, z] for x in grid for y in np.arange(0.004, 0.044, 0.004) for z in (0.004, 0.012)])
+    assert not joined(book)  # as low, but half the wall's size
