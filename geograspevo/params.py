@@ -57,6 +57,10 @@ class PlaneParams:
     hull_margin: float = 0.02  # an object's footprint centre must lie this close to the table, m
     min_inliers: int = 500
     min_area: float = 0.02  # a support plane's inliers cover at least this (m^2), else it is an object's face
+    # A table on a visible floor: a plane this parallel to the dominant one, fitted to a cluster too
+    # large to be an object, covering at least this area (more than a graspable face), is the support.
+    support_angle_deg: float = 10.0
+    support_area: float = 0.15  # m^2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.confidence <= 1.0:

@@ -10,6 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
@@ -20,7 +21,7 @@ from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
 from .params import TERM_NAMES, DetectParams, RankingWeights
-from .plane import fit_plane, signed_distance
+from .plane import Plane, fit_plane, signed_distance
 from .pose import hand_pose
 from .ranking import rank_side
 from .result import Contact, DetectResult, Grasp, ObjectDebug, ObjectResult
@@ -399,6 +400,53 @@ def grasp_object(
     return ObjectResult(status="ok", reason="", grasps=tuple(grasps), rejected=rejected, **common)
 
 
+def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer) -> tuple[np.ndarray, list, int]:
+    """The points standing on the plane (indices into ``kept``) and their clusters."""
+    with timer("plane"):
+        if plane is not None:
+            height = signed_distance(kept, plane.coefficients)
+            cand_idx = np.flatnonzero((height > params.plane.min_height) & (height < params.plane.max_height))
+        else:
+            cand_idx = np.arange(kept.shape[0])
+    with timer("cluster"):
+        clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None)
+    return cand_idx, clusters, n_small
+
+
+def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plane: Plane, params: DetectParams, seed: int) -> Plane | None:
+    """A table seen with the floor around it: the floor is the dominant plane and the table one
+    cluster too large to be an object. A plane fitted to such a cluster that is parallel to the
+    dominant one (within ``support_angle_deg``) and covers at least ``support_area`` m^2, more
+    than any face a gripper could span, is the support instead. Returns it (inliers over
+    ``kept``), or None."""
+    cos_max = np.cos(np.radians(params.plane.support_angle_deg))
+    best = None
+    for cluster in clusters:
+        if cluster.status == "ok":
+            continue
+        idx = cand_idx[cluster.indices]
+        upper = fit_plane(kept[idx], params.plane, seed)
+        if upper is None or float(upper.normal @ plane.normal) < cos_max or upper.hull_2d is None:
+            continue
+        if ConvexHull(upper.hull_2d).volume < params.plane.support_area:
+            continue
+        if best is None or upper.n_inliers > best[0].n_inliers:
+            best = (upper, idx)
+    if best is None:
+        return None
+    upper, idx = best
+    # Only if nothing else stands on the dominant plane: objects beside the raised surface (a
+    # table's objects, with a chair seat behind them) say the dominant plane is the support.
+    others = [c for c in clusters if c.status == "ok"]
+    if others:
+        centres = np.array([kept[cand_idx[c.indices]].mean(axis=0) for c in others])
+        if not upper.footprint_inside(centres, params.plane.hull_margin).all():
+            return None
+    inliers = np.zeros(kept.shape[0], dtype=bool)
+    inliers[idx[upper.inliers]] = True
+    return dataclasses.replace(upper, inliers=inliers)
+
+
 def detect(
     scene: Scene | str | Path | np.ndarray,
     gripper: GripperSpec | str | Path | dict = DEFAULT_GRIPPER,
@@ -449,24 +497,25 @@ def detect(
             hint="check the units (metres) or widen the box with --box",
         )
     kept = points[filtered]
+    cluster_params = params.cluster
+    if camera_frame is False and cluster_params.split:  # the split orients normals towards the camera
+        cluster_params = dataclasses.replace(cluster_params, split=False)
     with timer("plane"):
         plane = fit_plane(kept, params.plane, seed)
-        if plane is not None:
-            height = signed_distance(kept, plane.coefficients)
-            candidate = (height > params.plane.min_height) & (height < params.plane.max_height)
-            up = plane.normal
-        else:
+        if plane is None:
             warnings.append("no dominant plane found: every point is treated as object")
-            candidate = np.ones(kept.shape[0], dtype=bool)
-            up = None
-    cand_idx = np.flatnonzero(candidate)
-    with timer("cluster"):
-        cluster_params = params.cluster
-        if camera_frame is False and cluster_params.split:  # the split orients normals towards the camera
-            cluster_params = dataclasses.replace(cluster_params, split=False)
-        clusters, n_small = euclidean_clusters(
-            kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None
-        )
+    cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
+    if plane is not None and any(c.status != "ok" for c in clusters):
+        with timer("plane"):
+            support = _raised_support(kept, cand_idx, clusters, plane, params, seed)
+        if support is not None:
+            warnings.append(
+                "a large horizontal surface lies above the dominant plane (a table on a visible floor): "
+                "it is the support, and what stands below it is ignored"
+            )
+            plane = support
+            cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
+    up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
     objects = []

@@ -8,7 +8,7 @@ from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, 
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
-from geograspevo.params import DetectParams, ObjectParams
+from geograspevo.params import DetectParams, ObjectParams, PlaneParams
 
 
 @pytest.fixture(scope="module")
@@ -217,3 +217,40 @@ def test_best_thumb_stays_within_the_band_when_a_tuple_is_feasible_there(rng):
         assert scores == sorted(scores, reverse=True)
     wide = detect(pts, "paper-3f", seed=0, params=DetectParams(object=ObjectParams(thumb_band_m=np.inf)))
     assert max(abs(g.contacts[0].position[0]) for g in wide.objects[0].grasps) > 0.01  # without the band it strays
+
+
+def test_a_table_on_a_visible_floor_is_the_support(rng):
+    """Rendered: a 60 x 40 cm table, its top 40 cm above a floor that fills most of the view, a
+    can and a box on it. The floor is the dominant plane; the table top must be the support."""
+    from test_cluster import _box, _can, _view
+
+    table = [_box(-0.3, 0.3, -0.2, 0.2, 0.36, 0.40)] + [
+        _box(x - 0.02, x + 0.02, y - 0.02, y + 0.02, 0.0, 0.36) for x in (-0.27, 0.27) for y in (-0.17, 0.17)
+    ]
+    objects = [_can(-0.1, 0.0, 0.035, 0.40, 0.52), _box(0.05, 0.12, -0.05, 0.05, 0.40, 0.55)]
+    points, _, floor = _view([_box(-1.5, 1.5, -1.5, 1.5, -0.02, 0.0)] + table + objects, rng, azimuth_deg=-90, elevation_deg=55, distance=1.4)
+    result = detect(points, "paper-3f", seed=0)
+    a, b, c, d = result.plane["coefficients"]
+    assert np.dot([a, b, c], floor[:3]) > np.cos(np.radians(2))
+    assert abs((floor[3] - d) - 0.40) < 0.01  # the table top, 40 cm above the floor
+    assert any("table on a visible floor" in w for w in result.warnings)
+    assert len(result.objects) == 2 and all(o.grasps for o in result.objects)
+    # without the raised support the floor is the plane and the table an object, too large
+    plain = detect(points, "paper-3f", seed=0, params=DetectParams(plane=PlaneParams(support_area=1e9)))
+    assert abs(plain.plane["coefficients"][3] - floor[3]) < 0.01
+    assert "too large" in plain.objects[0].reason and plain.objects[0].n_points > 5 * result.objects[0].n_points
+
+
+def test_a_large_raised_surface_beside_objects_is_not_the_support(rng):
+    """The table is dominant and holds a can; behind it stands a wide low crate (too large to
+    be an object, its top 0.4 m^2): the table stays the support."""
+    from test_cluster import _box, _can, _view
+
+    table = _box(-0.7, 0.7, -0.4, 0.8, -0.02, 0.0)
+    cabinet = _box(-0.4, 0.4, 0.1, 0.6, 0.0, 0.12)
+    can = _can(0.0, -0.15, 0.035, 0.0, 0.12)
+    points, truth, top = _view([table, cabinet, can], rng, azimuth_deg=-90, elevation_deg=55, distance=0.9)
+    result = detect(points, "paper-3f", seed=0)
+    assert abs(result.plane["coefficients"][3] - top[3]) < 0.01
+    assert not any("visible floor" in w for w in result.warnings)
+    assert any(o.grasps and np.mean(truth[o.indices] == 2) > 0.9 for o in result.objects)

@@ -71,10 +71,9 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
         scene = load_scene(folder / f"{frame}-depth.png", color=folder / f"{frame}-color.png", intrinsics=folder / "intrinsics.json")
         result = detect(scene, gripper, seed=0)
         assert result.plane is not None
-        # 000005 looks down on a coffee table standing on a carpet: the floor is the dominant
-        # plane, so the table with the boxes on it is one cluster, reported too large (before
-        # the split of touching objects, a table leg was cut off as a second "object").
-        assert len(result.objects) >= (1 if frame == "000005" else 2)
+        # 000005 looks down on a coffee table on a carpet: the floor is the dominant plane, the
+        # table top the support (pipeline._raised_support), and the boxes on it are objects.
+        assert len(result.objects) >= 2
         for obj in result.objects:
             if not obj.grasps:
                 assert obj.reason, f"{frame} object {obj.id}: no grasp and no reason"
