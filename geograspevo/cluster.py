@@ -15,6 +15,8 @@ from .params import ClusterParams
 
 __all__ = ["Cluster", "euclidean_clusters", "convex_segments"]
 
+_LINE_RATIO = 0.1  # a neighbourhood whose middle eigenvalue is below this share of the largest is a line
+
 
 @dataclass(frozen=True, eq=False)
 class Cluster:
@@ -37,11 +39,13 @@ def euclidean_clusters(
     First the Euclidean components: groups whose members are within ``params.tolerance`` of each
     other. The KD-tree search runs on a voxel grid of ``params.voxel`` (connectivity between voxel
     means), and labels go back to the points. With ``params.split`` each component is then cut
-    where two smooth regions meet at a concave crease or a step (:func:`convex_segments`), and a
-    piece that lies inside another's footprint without rising above it (the inside of a cup whose
-    rim the sensor missed) joins it again; both need ``plane``, the table's ``[a, b, c, d]`` with
-    the normal towards the camera, for the second. A cluster never spans two Euclidean components.
-    Clusters are ordered by size, largest first, ties by their smallest point index.
+    where two smooth regions meet at a concave crease or a step (:func:`convex_segments`), and
+    pieces under ``min_points`` rejoin a neighbour. Given ``plane`` (the table's ``[a, b, c, d]``,
+    normal towards the camera), two more steps follow: the inside of a cup or bowl, seen over a
+    rim the sensor missed, joins its wall even across a gap (``_join_insides``), and a low sliver
+    at an object's foot joins the object (``_absorb_slivers``). Apart from the first of these, a
+    cluster never spans two Euclidean components. Clusters are ordered by size, largest first,
+    ties by their smallest point index.
 
     Returns
     -------
@@ -69,7 +73,7 @@ def euclidean_clusters(
         between = pairs[:0]
     if params.split and plane is not None:
         plane = np.asarray(plane, dtype=np.float64)
-        voxel_label = _join_insides(centres, counts, voxel_label, plane, params)
+        voxel_label = _join_insides(centres, counts, between, voxel_label, plane, params)
         voxel_label = _absorb_slivers(centres, counts, between, voxel_label, plane, params)
     return _clusters(points, voxel_label[inverse], params)
 
@@ -86,7 +90,7 @@ def convex_segments(
        both surfaces (the pair's direction within ``tangent_angle_deg`` of each tangent plane).
        Creases and steps have high variation or fail one of the tests, so they bound regions.
        Every other centre joins the region nearest to it along the surface (shortest path over
-       the region-neighbour pairs, then over all pairs).
+       the pairs within the region-neighbour distance, then over all pairs).
     3. Two regions join when at least ``boundary_vote`` of the centre pairs between them (within
        the tolerance) are smooth (normals within ``boundary_angle_deg``, the pair along both
        surfaces) or convex, ``(n_i - n_j) . (x_i - x_j) > 0`` with normals further apart than
@@ -195,8 +199,9 @@ def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np
 
     Each centre's neighbourhood is itself and its partners in the pairs ``(i, j)``. The sums of
     the moments ``(1, q, q q^T)``, ``q`` taken about the centres' mean, come from one sparse
-    product, so no second KD-tree search is needed. A centre with fewer than 3 neighbours gets
-    variation 1 (no surface).
+    product, so no second KD-tree search is needed. A neighbourhood of fewer than 4 members
+    (the centre included) or a line-like one (middle eigenvalue under 5 % of the largest) gets
+    variation 1: no surface.
     """
     n = centres.shape[0]
     rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
@@ -212,7 +217,10 @@ def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np
     w, normals = smallest_eigenvectors(cov)
     normals[np.einsum("ij,ij->i", normals, centres) > 0] *= -1.0
     total = w.sum(axis=1)
-    variation = np.where((count >= 3) & (total > 0), w[:, 0] / np.where(total > 0, total, 1.0), 1.0)
+    # A neighbourhood of fewer than 4 members is always coplanar, and a line's smallest
+    # eigenvalue is as small as a plane's: neither is a surface (variation 1).
+    surface = (count >= 4) & (total > 0) & (w[:, 1] > _LINE_RATIO * w[:, 2])
+    variation = np.where(surface, w[:, 0] / np.where(total > 0, total, 1.0), 1.0)
     return normals, variation
 
 
@@ -247,7 +255,26 @@ def _absorb_small(label: np.ndarray, counts: np.ndarray, pairs: np.ndarray, min_
     return label
 
 
-def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, plane: np.ndarray, params: ClusterParams) -> np.ndarray:
+def _object_sized(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, params: ClusterParams) -> np.ndarray:
+    """Per label: whether its piece could be an object (at most ``max_points`` points and
+    ``max_extent`` across its centres' bounding box), not a shelf or a whole table."""
+    n_labels = int(label.max()) + 1
+    order = np.argsort(label, kind="stable")
+    voxels = np.bincount(label, minlength=n_labels)
+    starts = np.r_[0, np.cumsum(voxels)][:-1]
+    present = voxels > 0
+    sorted_centres = centres[order]
+    low = np.full((n_labels, 3), np.inf)
+    high = np.full((n_labels, 3), -np.inf)
+    low[present] = np.minimum.reduceat(sorted_centres, starts[present], axis=0)
+    high[present] = np.maximum.reduceat(sorted_centres, starts[present], axis=0)
+    extent = np.where(present, np.linalg.norm(high - low, axis=1), np.inf)
+    return present & (np.bincount(label, weights=counts, minlength=n_labels) <= params.max_points) & (extent <= params.max_extent)
+
+
+def _join_insides(
+    centres: np.ndarray, counts: np.ndarray, pairs: np.ndarray, label: np.ndarray, plane: np.ndarray, params: ClusterParams
+) -> np.ndarray:
     """Join the inside of a cup or bowl to its wall.
 
     A piece (of at least ``min_points`` points) is a round wall if its footprint, its centres
@@ -259,8 +286,10 @@ def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, pl
     not touch: a bowl's inside and outside are often centimetres apart in the cloud. An object
     standing in or on another rises above it and stays apart; one beside a can lies outside its
     circle. The same holds for a piece of less than ``container_small_share`` of another's
-    points inside the convex hull of its footprint, whatever its shape: a sliver of a bowl's
-    bottom cut off at the concave crease where it meets the wall.
+    points that touches it (shares a pair) and lies inside the convex hull of its footprint,
+    whatever its shape: a sliver of a bowl's bottom cut off at the concave crease where it meets
+    the wall. A wall must be object-sized (:func:`_object_sized`) and hold at least
+    ``region_min_voxels`` centres: a crate or a shelf keeps what stands inside it apart.
     """
     scale = np.linalg.norm(plane[:3])
     normal = plane[:3] / scale
@@ -275,11 +304,16 @@ def _join_insides(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, pl
     starts = np.r_[0, np.cumsum(voxels)]
     pieces = [k for k in range(n_labels) if size[k] >= params.min_points]
     top = {k: np.percentile(height[order[starts[k] : starts[k + 1]]], 98) for k in pieces}
+    sized = _object_sized(centres, counts, label, params)
+    a, b = label[pairs[:, 0]], label[pairs[:, 1]]
+    touching = set(zip(a[a != b].tolist(), b[a != b].tolist()))
     join = []
     for wall in pieces:
+        if not sized[wall] or voxels[wall] < params.region_min_voxels:
+            continue
         foot = flat[order[starts[wall] : starts[wall + 1]]]
         lower = [k for k in pieces if k != wall and top[k] <= top[wall] + params.container_margin]
-        small = [k for k in lower if size[k] < params.container_small_share * size[wall]]
+        small = [k for k in lower if size[k] < params.container_small_share * size[wall] and ((k, wall) in touching or (wall, k) in touching)]
         centre, radius, rms = _fit_circle(foot)
         if radius <= params.container_radius_max and rms <= params.container_roundness * radius:
             inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
@@ -306,8 +340,9 @@ def _absorb_slivers(
 ) -> np.ndarray:
     """A piece whose top (98th height percentile) is within ``sliver_height`` of the table and
     which holds fewer than ``container_small_share`` of the points of a piece it touches joins
-    the touching piece it shares the most pairs with: mixed pixels and table bumps at an
-    object's foot, cut off at the concave crease where they meet it, are not objects."""
+    the touching piece it shares the most pairs with, if that one is object-sized: mixed pixels
+    and table bumps at an object's foot, cut off at the concave crease where they meet it, are
+    not objects."""
     scale = np.linalg.norm(plane[:3])
     height = centres @ (plane[:3] / scale) + plane[3] / scale
     n_labels = int(label.max()) + 1
@@ -320,7 +355,8 @@ def _absorb_slivers(
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     x = a != b
     src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
-    keep = (top[src] <= params.sliver_height) & (size[src] < params.container_small_share * size[dst])
+    sized = _object_sized(centres, counts, label, params)
+    keep = (top[src] <= params.sliver_height) & (size[src] < params.container_small_share * size[dst]) & sized[dst]
     if not keep.any():
         return label
     src, dst = src[keep], dst[keep]

@@ -7,6 +7,7 @@ All lengths are metres unless the name says otherwise. ``DetectParams`` groups t
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass, field
 
 from .errors import ConfigError
@@ -61,10 +62,16 @@ class PlaneParams:
     # large to be an object, covering at least this area (more than a graspable face), is the support.
     support_angle_deg: float = 10.0
     support_area: float = 0.15  # m^2
+    support_min_height: float = 0.05  # ...at least this far above the dominant plane, m
 
     def __post_init__(self) -> None:
         if not 0.0 < self.confidence <= 1.0:
             raise ConfigError(f"plane.confidence: expected a number in (0, 1], got {self.confidence!r}")
+        for name in ("distance_threshold", "min_height", "max_height", "min_area", "support_area"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"plane.{name}: expected a positive number, got {getattr(self, name)!r}")
+        if not 0.0 <= self.support_angle_deg <= 90.0:
+            raise ConfigError(f"plane.support_angle_deg: expected an angle in [0, 90] degrees, got {self.support_angle_deg!r}")
         if not 1 <= self.min_iterations or not 1 <= self.iterations:
             raise ConfigError(f"plane: iterations ({self.iterations}) and min_iterations ({self.min_iterations}) must be at least 1")
 
@@ -98,12 +105,15 @@ class ClusterParams:
     sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
 
     def __post_init__(self) -> None:
-        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "sliver_height"):
+        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "sliver_height", "max_extent"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
-        for name in ("boundary_vote", "container_overlap", "container_small_share"):
+        for name in ("boundary_vote", "container_overlap", "container_small_share", "region_curvature_max", "container_roundness"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"cluster.{name}: expected a number in [0, 1], got {getattr(self, name)!r}")
+        for name in ("min_points", "max_points", "region_min_voxels"):
+            if not (isinstance(getattr(self, name), numbers.Integral) and getattr(self, name) >= 1):
+                raise ConfigError(f"cluster.{name}: expected a whole number of at least 1, got {getattr(self, name)!r}")
         for name in ("region_angle_deg", "boundary_angle_deg", "tangent_angle_deg"):
             if not 0.0 <= getattr(self, name) <= 90.0:
                 raise ConfigError(f"cluster.{name}: expected an angle in [0, 90] degrees, got {getattr(self, name)!r}")

@@ -420,7 +420,7 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
     than any face a gripper could span, is the support instead. Returns it (inliers over
     ``kept``), or None."""
     cos_max = np.cos(np.radians(params.plane.support_angle_deg))
-    best = None
+    found = []
     for cluster in clusters:
         if cluster.status == "ok":
             continue
@@ -428,20 +428,18 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
         upper = fit_plane(kept[idx], params.plane, seed)
         if upper is None or float(upper.normal @ plane.normal) < cos_max or upper.hull_2d is None:
             continue
-        if ConvexHull(upper.hull_2d).volume < params.plane.support_area:
+        rise = float(np.median(signed_distance(kept[idx[upper.inliers]], plane.coefficients)))
+        if rise < params.plane.support_min_height or ConvexHull(upper.hull_2d).volume < params.plane.support_area:
             continue
-        if best is None or upper.n_inliers > best[0].n_inliers:
-            best = (upper, idx)
-    if best is None:
-        return None
-    upper, idx = best
+        found.append((upper, idx))
     # Only if nothing else stands on the dominant plane: objects beside the raised surface (a
-    # table's objects, with a chair seat behind them) say the dominant plane is the support.
+    # table's objects, with a crate or a chair seat behind them) say the dominant plane is the support.
     others = [c for c in clusters if c.status == "ok"]
-    if others:
-        centres = np.array([kept[cand_idx[c.indices]].mean(axis=0) for c in others])
-        if not upper.footprint_inside(centres, params.plane.hull_margin).all():
-            return None
+    centres = np.array([kept[cand_idx[c.indices]].mean(axis=0) for c in others]).reshape(-1, 3)
+    found = [f for f in found if not others or f[0].footprint_inside(centres, params.plane.hull_margin).all()]
+    if not found:
+        return None
+    upper, idx = max(found, key=lambda f: f[0].n_inliers)
     inliers = np.zeros(kept.shape[0], dtype=bool)
     inliers[idx[upper.inliers]] = True
     return dataclasses.replace(upper, inliers=inliers)

@@ -188,6 +188,8 @@ def test_segments_refine_the_euclidean_components(rng):
         ({"boundary_vote": 1.5}, r"cluster.boundary_vote: expected a number in \[0, 1\]"),
         ({"tangent_angle_deg": 120.0}, "cluster.tangent_angle_deg"),
         ({"container_radius_max": 0.0}, "cluster.container_radius_max"),
+        ({"min_points": 0}, "cluster.min_points: expected a whole number"),
+        ({"region_min_voxels": 2.5}, "cluster.region_min_voxels"),
     ],
 )
 def test_cluster_params_are_checked(kwargs, match):
@@ -219,3 +221,20 @@ def test_a_low_sliver_at_an_objects_foot_joins_it_but_a_flat_object_does_not():
     assert not joined(sliver + [0.0, 0.0, 0.03])  # as small, but 4.2 cm high: an object on its own
     book = np.array([[x, -y, z] for x in grid for y in np.arange(0.004, 0.044, 0.004) for z in (0.004, 0.012)])
     assert not joined(book)  # as low, but half the wall's size
+
+
+def test_a_crate_keeps_what_stands_inside_it_apart(rng):
+    """Three walls of a 50 cm crate (too large to be an object) round a can: the can is not
+    the crate's inside, though it stands in its footprint below its top."""
+    walls = [_box(-0.25, 0.25, 0.23, 0.25, 0, 0.3), _box(-0.25, -0.23, -0.25, 0.25, 0, 0.3), _box(0.23, 0.25, -0.25, 0.25, 0, 0.3)]
+    points, truth, plane = _view(walls + [_can(0, 0.05, 0.035, 0, 0.1)], rng, azimuth_deg=-90, elevation_deg=60, distance=1.0)
+    clusters, _ = euclidean_clusters(points, ClusterParams(), plane)
+    cans = [c for c in clusters if np.mean(truth[c.indices] == 3) > 0.95]
+    assert len(cans) == 1 and cans[0].n_points >= 0.95 * np.sum(truth == 3)
+
+
+@pytest.mark.parametrize("azimuth", [-90, -30, 20])
+def test_a_pen_is_one_cluster(rng, azimuth):
+    """A lying pen (6 mm radius, 14 cm): a thin curved strip in view, one object."""
+    points, _, plane = _view([_lying_can(0.006, 0.14)], rng, azimuth_deg=azimuth, elevation_deg=55, distance=0.6)
+    assert [c.n_points for c in euclidean_clusters(points, ClusterParams(), plane)[0]] == [points.shape[0]]
