@@ -1138,11 +1138,12 @@ def _raise_keyboard_interrupt(signum, frame):  # pragma: no cover - exercised by
     metavar="tcp://HOST:PORT",
     help="Run on this Dask scheduler's workers instead (needs geograspevo[dask]).",
 )
+@click.option("--no-split", is_flag=True, help="Plain Euclidean clusters: do not split touching or stacked objects.")
 @click.option("--no-timing", is_flag=True, help="timing_ms and ms as null, for byte-identical repeated runs.")
 @click.option("--overwrite", is_flag=True, help="Recompute inputs whose output already exists.")
 @click.pass_context
 def batch_command(
-    ctx, inputs, outdir, manifest, pattern, gripper, seed, top_k, workers, scheduler, no_timing, overwrite
+    ctx, inputs, outdir, manifest, pattern, gripper, seed, top_k, workers, scheduler, no_split, no_timing, overwrite
 ):
     """Detect grasps in many scenes: one JSON per input in OUTDIR, plus OUTDIR/index.jsonl.
 
@@ -1155,7 +1156,7 @@ def batch_command(
     Exit codes: 0 every input ok, 2 some input failed (or invalid usage/configuration),
     3 internal error, 130 interrupted.
     """
-    from .params import DetectParams
+    from .params import ClusterParams, DetectParams
 
     root = ctx.find_root().obj or {}
     if not inputs and not manifest:
@@ -1179,7 +1180,7 @@ def batch_command(
             outdir,
             gripper=gripper,
             seed=seed,
-            params=DetectParams(top_k=top_k),
+            params=DetectParams(top_k=top_k, cluster=ClusterParams(split=not no_split)),
             timing=not no_timing,
             overwrite=overwrite,
             workers=workers,

@@ -129,3 +129,22 @@ def test_evaluate_needs_an_input(runner, tmp_path):
     assert result.exit_code == 2 and "--meshes" in result.output
     result = runner.invoke(main, ["evaluate", "--meshes", str(tmp_path / "nope"), "-o", str(tmp_path / "x")])
     assert result.exit_code == 2 and "no such folder" in result.stderr
+
+
+def test_no_split_gives_plain_euclidean_clusters(runner, tmp_path, rng):
+    """A can standing on a box, on a table: two objects by default, one cluster with --no-split."""
+    from test_cluster import TOUCHING, _box, _view
+
+    points, _, _ = _view([_box(-0.4, 0.4, -0.3, 0.4, -0.02, 0.0)] + TOUCHING["can on a box"], rng, azimuth_deg=-60)
+    cloud = tmp_path / "scene.npy"
+    np.save(cloud, points)
+    counts = {}
+    for flag in ([], ["--no-split"]):
+        result = runner.invoke(main, ["detect", str(cloud), "--no-timing", *flag])
+        assert result.exit_code == 0, result.output
+        counts[bool(flag)] = len(json.loads(result.stdout)["objects"])
+    assert counts == {False: 2, True: 1}
+    result = runner.invoke(main, ["batch", str(cloud), "-o", str(tmp_path / "out"), "-j", "0", "--no-split"])
+    assert result.exit_code == 0, result.output
+    (written,) = [p for p in (tmp_path / "out").glob("*.json")]
+    assert len(json.loads(written.read_text())["objects"]) == 1
