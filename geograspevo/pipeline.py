@@ -416,9 +416,11 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
 def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plane: Plane, params: DetectParams, seed: int) -> Plane | None:
     """A table seen with the floor around it: the floor is the dominant plane and the table one
     cluster too large to be an object. A plane fitted to such a cluster that is parallel to the
-    dominant one (within ``support_angle_deg``) and covers at least ``support_area`` m^2, more
-    than any face a gripper could span, is the support instead. Returns it (inliers over
-    ``kept``), or None."""
+    dominant one (within ``support_angle_deg``), at least ``support_min_height`` above it, and
+    covers at least ``support_area`` m^2 (more than any face a gripper could span) is the
+    support instead, unless an object stands on the dominant plane outside it; of several, the
+    one with the most inliers. Returns it (inliers over ``kept``), or None. A table top more than
+    ``max_height`` above the floor is never a cluster, so it is not found here."""
     cos_max = np.cos(np.radians(params.plane.support_angle_deg))
     found = []
     for cluster in clusters:
