@@ -10,7 +10,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from .geometry import smallest_eigenvectors, voxel_groups, voxel_means
+from .geometry import member_covariances, smallest_eigenvectors, voxel_groups, voxel_means
 from .params import ClusterParams
 
 __all__ = ["Cluster", "euclidean_clusters", "convex_segments"]
@@ -206,14 +206,7 @@ def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np
     n = centres.shape[0]
     rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
     member = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))  # a COO product needs no sort
-    q = centres - centres.mean(axis=0)
-    upper = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-    sums = member @ np.column_stack([np.ones(n), q, *(q[:, k] * q[:, l] for k, l in upper)])
-    count = sums[:, 0]
-    mean = sums[:, 1:4] / count[:, None]
-    cov = np.empty((n, 3, 3))
-    for c, (k, l) in enumerate(upper):
-        cov[:, k, l] = cov[:, l, k] = sums[:, 4 + c] / count - mean[:, k] * mean[:, l]
+    cov, count = member_covariances(member, centres - centres.mean(axis=0))
     w, normals = smallest_eigenvectors(cov)
     normals[np.einsum("ij,ij->i", normals, centres) > 0] *= -1.0
     total = w.sum(axis=1)
@@ -245,14 +238,19 @@ def _absorb_small(label: np.ndarray, counts: np.ndarray, pairs: np.ndarray, min_
         src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
         keep = size[src] < min_points
         src, dst = src[keep], dst[keep]
-        n_labels = size.size
-        link, shared = np.unique(src.astype(np.int64) * n_labels + dst, return_counts=True)
-        s, d = link // n_labels, link % n_labels
-        best = np.lexsort((d, -size[d], -shared, s))  # most pairs, then the larger, then the lower id
-        s, d = s[best], d[best]
-        first = np.r_[True, s[1:] != s[:-1]]
-        label = _components(n_labels, np.c_[s[first], d[first]])[label]
+        label = _join_best(label, src, dst, size.size, size)
     return label
+
+
+def _join_best(label: np.ndarray, src: np.ndarray, dst: np.ndarray, n_labels: int, size: np.ndarray | None = None) -> np.ndarray:
+    """Each label in ``src`` joins the ``dst`` label it is paired with most often (one entry per
+    centre pair between them); ties go to the larger by ``size`` when given, then the lower id."""
+    link, shared = np.unique(src.astype(np.int64) * n_labels + dst, return_counts=True)
+    s, d = link // n_labels, link % n_labels
+    best = np.lexsort((d, -shared, s) if size is None else (d, -size[d], -shared, s))
+    s, d = s[best], d[best]
+    first = np.r_[True, s[1:] != s[:-1]]
+    return _components(n_labels, np.c_[s[first], d[first]])[label]
 
 
 def _object_sized(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, params: ClusterParams) -> np.ndarray:
@@ -291,9 +289,8 @@ def _join_insides(
     the wall. A wall must be object-sized (:func:`_object_sized`) and hold at least
     ``region_min_voxels`` centres: a crate or a shelf keeps what stands inside it apart.
     """
-    scale = np.linalg.norm(plane[:3])
-    normal = plane[:3] / scale
-    height = centres @ normal + plane[3] / scale
+    normal = plane[:3] / np.linalg.norm(plane[:3])
+    height = _heights(centres, plane)
     e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
     flat = np.c_[centres @ e1, centres @ np.cross(normal, e1)]
@@ -303,7 +300,7 @@ def _join_insides(
     order = np.argsort(label, kind="stable")
     starts = np.r_[0, np.cumsum(voxels)]
     pieces = [k for k in range(n_labels) if size[k] >= params.min_points]
-    top = {k: np.percentile(height[order[starts[k] : starts[k + 1]]], 98) for k in pieces}
+    top = _tops(height, label, pieces)
     sized = _object_sized(centres, counts, label, params)
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     touching = set(zip(a[a != b].tolist(), b[a != b].tolist()))
@@ -343,15 +340,9 @@ def _absorb_slivers(
     the touching piece it shares the most pairs with, if that one is object-sized: mixed pixels
     and table bumps at an object's foot, cut off at the concave crease where they meet it, are
     not objects."""
-    scale = np.linalg.norm(plane[:3])
-    height = centres @ (plane[:3] / scale) + plane[3] / scale
     n_labels = int(label.max()) + 1
     size = np.bincount(label, weights=counts, minlength=n_labels)
-    top = np.full(n_labels, np.inf)
-    order = np.argsort(label, kind="stable")
-    starts = np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
-    for k in np.flatnonzero(size > 0):
-        top[k] = np.percentile(height[order[starts[k] : starts[k + 1]]], 98)
+    top = _tops(_heights(centres, plane), label, np.flatnonzero(size > 0))
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     x = a != b
     src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
@@ -359,13 +350,25 @@ def _absorb_slivers(
     keep = (top[src] <= params.sliver_height) & (size[src] < params.container_small_share * size[dst]) & sized[dst]
     if not keep.any():
         return label
-    src, dst = src[keep], dst[keep]
-    link, shared = np.unique(src.astype(np.int64) * n_labels + dst, return_counts=True)
-    s, d = link // n_labels, link % n_labels
-    best = np.lexsort((d, -shared, s))
-    s, d = s[best], d[best]
-    first = np.r_[True, s[1:] != s[:-1]]
-    return _components(n_labels, np.c_[s[first], d[first]])[label]
+    return _join_best(label, src[keep], dst[keep], n_labels)
+
+
+def _heights(centres: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Signed height of (V, 3) centres above the plane ``[a, b, c, d]`` (any scale), m."""
+    scale = np.linalg.norm(plane[:3])
+    return centres @ (plane[:3] / scale) + plane[3] / scale
+
+
+def _tops(height: np.ndarray, label: np.ndarray, pieces) -> np.ndarray:
+    """Per label, the 98th percentile of its centres' heights (the piece's top, robust to a few
+    stray centres); ``inf`` for labels not in ``pieces``."""
+    n_labels = int(label.max()) + 1
+    order = np.argsort(label, kind="stable")
+    starts = np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
+    top = np.full(n_labels, np.inf)
+    for k in pieces:
+        top[k] = np.percentile(height[order[starts[k] : starts[k + 1]]], 98)
+    return top
 
 
 def _fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:

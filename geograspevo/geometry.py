@@ -8,7 +8,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "smallest_eigenvectors", "unit", "orthonormal_axes", "SightLines"]
+__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "member_covariances", "smallest_eigenvectors", "unit", "orthonormal_axes", "SightLines"]
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # the six entries of a symmetric 3x3
@@ -170,19 +170,34 @@ def ball_covariances(centres: np.ndarray, points: np.ndarray, radius: float) -> 
     indptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=m), out=indptr[1:])
     member = csr_matrix((np.ones(rows.size), near["j"][order], indptr), shape=(m, points.shape[0]))
+    cov, count = member_covariances(member, q)
+    cov[count < 3] = 0.0
+    return cov, count
+
+
+def member_covariances(member, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Covariances of neighbourhoods given as a sparse 0/1 (M, P) membership matrix over (P, 3)
+    points ``q`` (taken about a nearby origin, so that ``E[q q^T] - E[q] E[q]^T`` loses nothing
+    to cancellation): one sparse product with the moments ``(1, q, q q^T)``.
+
+    Returns
+    -------
+    cov : (M, 3, 3) float64
+    count : (M,) int64
+        Members of each neighbourhood (an empty one has an all-zero covariance).
+    """
     moments = np.empty((q.shape[0], 10))
     moments[:, 0] = 1.0
     moments[:, 1:4] = q
     for col, (i, j) in enumerate(_UPPER):
         moments[:, 4 + col] = q[:, i] * q[:, j]
     total = member @ moments  # (M, 10): count, sum of q, sums of q_i q_j
-    count = np.diff(member.indptr).astype(np.int64)
+    count = np.rint(total[:, 0]).astype(np.int64)
     safe = np.maximum(count, 1).astype(np.float64)
     mean = total[:, 1:4] / safe[:, None]
-    cov = np.empty((m, 3, 3))
+    cov = np.empty((total.shape[0], 3, 3))
     for col, (i, j) in enumerate(_UPPER):
         cov[:, i, j] = cov[:, j, i] = total[:, 4 + col] / safe - mean[:, i] * mean[:, j]
-    cov[count < 3] = 0.0
     return cov, count
 
 
