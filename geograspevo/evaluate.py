@@ -32,6 +32,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from .collision import TABLE_CLEARANCE_M
 from .errors import ConfigError, InputError
 from .gripper import GripperSpec, gripper_from_dict, load_gripper
 from .io import Scene, load_scene, scene_from_depth
@@ -133,8 +134,13 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     """Whether an object resting on the table (vertices in the table frame, z up) fits the gripper.
 
     It fits when its narrowest horizontal width (minimum-width direction of its footprint) is
-    below the maximum opening, and its longest dimension (height or horizontal length) is at
-    least the fingers' spread along the axis plus one tip, so that every finger can touch it.
+    below the maximum opening, its longest dimension (height or horizontal length) is at
+    least the fingers' spread along the axis plus one tip, so that every finger can touch it,
+    and it is at least ``2 (tip radius + TABLE_CLEARANCE_M)`` high. The fingertips close along
+    the table with their centres a radius plus the clearance above it; on an object lower than
+    twice that they touch a round section above its widest line, where the squeeze pushes it
+    into the table and it slips out as the hand lifts (docs/evaluation.md: a lying 18 mm pen
+    lifted in none of 33 such grasps).
     """
     from scipy.spatial import ConvexHull, QhullError
 
@@ -149,7 +155,8 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     widths = np.ptp(hull @ normals.T, axis=0)  # rotating calipers: widths across each edge
     narrow = float(widths.min())
     longest = max(float(np.ptp(vertices_table[:, 2])), float(np.ptp(hull @ dirs.T, axis=0).max()))
-    return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m
+    high = float(np.ptp(vertices_table[:, 2])) >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
+    return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high
 
 
 # --------------------------------------------------------------------------- metrics

@@ -342,6 +342,7 @@ def grasp_object(
         debug=debug,
     )
     if not found:
+        log.debug("object %d: no grasp; every frame's reason: %s", object_id, "; ".join(reasons))
         decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)

@@ -55,6 +55,9 @@ def test_object_fits():
     assert object_fits(box, g)
     assert not object_fits(box * 2.0, g)  # 12 cm wide: over the 85 mm opening
     assert not object_fits(box * [1, 1, 0.1] * 0.2, load_gripper("paper-3f"))  # shorter than the finger spread
+    pen = np.array([[x, y, z] for x in (-0.06, 0.06) for y in (-0.009, 0.009) for z in (0.0, 0.018)])
+    assert not object_fits(pen, g)  # 18 mm high: a 22 mm tip's centre would sit above its middle
+    assert object_fits(pen * [1, 1, 1.5], g)  # 27 mm: at least a tip diameter and two clearances
 
 
 def test_geograsp_variant_is_two_fingers():

@@ -1,0 +1,117 @@
+"""Ten procedural object meshes for the harness, shaped like YCB objects that ``../shared`` lacks.
+
+``python -m benchmarks.shapes OUT_DIR`` writes them as PLY (metres, z up, outward triangles):
+boxes like YCB's sugar box (004), pudding box (008) and a 72 mm cube, cylinders like the tuna
+can (007), a slim chips can and a 18 mm marker (040), a 64 mm ball, and three solids of
+revolution: a bottle with a neck, an open cup with 2 to 4 mm walls and a flared bowl. None of
+the defaults was tuned on them, so ``geograspevo evaluate --meshes OUT_DIR`` on them is a check
+on shapes the seven shared meshes do not cover (docs/evaluation.md, "Shapes not tuned on").
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+# (r, z) profiles from the bottom centre round to the top centre, metres
+_BOTTLE = [(0.0, 0.0), (0.035, 0.0), (0.035, 0.14), (0.015, 0.17), (0.015, 0.2), (0.0, 0.2)]
+_CUP = [(0.0, 0.0), (0.04, 0.0), (0.042, 0.095), (0.038, 0.095), (0.036, 0.006), (0.0, 0.006)]
+_BOWL = [(0.0, 0.0), (0.035, 0.0), (0.075, 0.055), (0.071, 0.055), (0.032, 0.005), (0.0, 0.005)]
+
+
+def revolve(profile: list[tuple[float, float]], segments: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) and outward triangles (T, 3) of the solid swept by an ``(r, z)`` profile
+    about the z axis; profile points with ``r = 0`` become single pole vertices."""
+    theta = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    vertices, rows = [], []
+    for r, z in profile:
+        start = sum(len(row) for row in rows)
+        if r == 0.0:
+            vertices.append(np.array([[0.0, 0.0, z]]))
+            rows.append([start])
+        else:
+            vertices.append(np.c_[r * ring, np.full(segments, z)])
+            rows.append(list(range(start, start + segments)))
+    triangles = []
+    for a, b in zip(rows[:-1], rows[1:]):
+        for j in range(segments):
+            a0, a1 = a[j % len(a)], a[(j + 1) % len(a)]
+            b0, b1 = b[j % len(b)], b[(j + 1) % len(b)]
+            if a0 != a1:
+                triangles.append([a0, a1, b1 if b0 == b1 else b0])
+            if b0 != b1:
+                triangles.append([a1, b1, b0])
+    v = np.vstack(vertices)
+    t = np.asarray(triangles, dtype=np.int64)
+    return v, _outward(v, t)
+
+
+def box(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box of sides ``x, y, z`` (m) standing on z = 0."""
+    v = np.array([[i * x - x / 2, j * y - y / 2, k * z] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.float64)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    t = np.array([tri for a, b, c, d in quads for tri in ((a, b, c), (a, c, d))], dtype=np.int64)
+    return v, _outward(v, t)
+
+
+def cylinder(radius: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    return revolve([(0.0, 0.0), (radius, 0.0), (radius, height), (0.0, height)])
+
+
+def sphere(radius: float, rings: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    phi = np.linspace(0.0, np.pi, rings + 1)
+    return revolve([(float(radius * np.sin(p)) if 0 < i < rings else 0.0, float(radius * (1 - np.cos(p)))) for i, p in enumerate(phi)])
+
+
+def _outward(v: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Triangles flipped, if need be, so that the enclosed volume is positive (normals outward)."""
+    volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0
+    return t if volume > 0 else t[:, ::-1].copy()
+
+
+SHAPES = {
+    "sugar_box": lambda: box(0.09, 0.038, 0.175),
+    "pudding_box": lambda: box(0.11, 0.089, 0.035),
+    "cube_72mm": lambda: box(0.072, 0.072, 0.072),
+    "tuna_can": lambda: cylinder(0.0425, 0.033),
+    "chips_can_slim": lambda: cylinder(0.033, 0.2),
+    "marker": lambda: cylinder(0.009, 0.12),
+    "ball_64mm": lambda: sphere(0.032),
+    "bottle": lambda: revolve(_BOTTLE),
+    "cup": lambda: revolve(_CUP),
+    "bowl": lambda: revolve(_BOWL),
+}
+
+
+def write_ply(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
+    header = (
+        f"ply\nformat ascii 1.0\nelement vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(triangles)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    body = "\n".join(f"{x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices)
+    faces = "\n".join(f"3 {a} {b} {c}" for a, b, c in triangles)
+    path.write_text(header + body + "\n" + faces + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m benchmarks.shapes OUT_DIR", file=sys.stderr)
+        return 2
+    out = Path(args[0])
+    out.mkdir(parents=True, exist_ok=True)
+    for name, make in SHAPES.items():
+        write_ply(out / f"{name}.ply", *make())
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    log.info("wrote %d meshes to %s", len(SHAPES), out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
