@@ -423,20 +423,24 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     return augmented, side
 
 
-def _level_extremes(features: ObjectFeatures, slab: np.ndarray, s: np.ndarray, low: float, high: float, depth: float) -> tuple[int, int]:
+def _level_extremes(features: ObjectFeatures, slab: np.ndarray, s: np.ndarray, extremes: tuple[int, int], depth: float) -> tuple[int, int]:
     """The two initial points: of the slice points ``slab`` (positions ``s`` along the closing
-    line) within ``depth`` of each extreme (``low``, ``high``), the pair nearest one height.
+    line) within ``depth`` of each extreme (``extremes``: indices into ``slab``), the pair
+    nearest one height.
 
     On a flat face every point of the slice is an extreme, at any height; and one view shows
-    the far side of a box only at its top edge. Each side takes its point nearest the middle
-    of the heights both extremes share (or, when they share none, of the gap between them), so
-    that the closing line between them runs along the table, as the hand closes.
+    the far side of a box only at its top edge. When the points near both extremes share a
+    range of heights, each side takes its point nearest the middle of that range, so that the
+    closing line between them runs along the table, as the hand closes; otherwise (a round
+    section, whose far side is completed later) the extremes themselves.
     """
     height = (features.cloud[slab] - features.centroid) @ features.up
-    sides = (np.flatnonzero(s <= low + depth), np.flatnonzero(s >= high - depth))
+    sides = (np.flatnonzero(s <= s[extremes[0]] + depth), np.flatnonzero(s >= s[extremes[1]] - depth))
     lo = max(height[i].min() for i in sides)
     hi = min(height[i].max() for i in sides)
-    target = 0.5 * (lo + hi)  # the shared range's middle; with none shared, the gap's
+    if lo > hi:
+        return int(slab[extremes[0]]), int(slab[extremes[1]])
+    target = 0.5 * (lo + hi)
     picks = [int(slab[i[np.argmin(np.abs(height[i] - target))]]) for i in sides]
     return picks[0], picks[1]
 
@@ -466,7 +470,7 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     s = (features.cloud[slab] - features.centroid) @ closing
     order = np.argsort(s, kind="stable")
     k = int(np.floor(_EXTREME_QUANTILE * (order.size - 1)))
-    ia, ib = _level_extremes(features, slab, s, s[order[k]], s[order[order.size - 1 - k]], outline_depth)
+    ia, ib = _level_extremes(features, slab, s, (int(order[k]), int(order[order.size - 1 - k])), outline_depth)
     initial = features.cloud[[ia, ib]]
     _, initial_voxel = features.tree.query(initial)
     outline, outline_side, outline_mirror = _outline(features, axis, closing, outline_depth, params)

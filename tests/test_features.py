@@ -194,3 +194,31 @@ def test_normal_support_is_thinned_to_the_radius(rng):
     normals, curvature = _normals(centres, support, radius, cloud.mean(axis=0))
     assert np.all(np.abs(normals @ n) > np.cos(np.radians(0.5)))
     assert np.all(curvature < 1e-6)
+
+
+def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
+    # A 3.5 x 11 x 9 cm box standing on its long edge, seen from the -y side and above: the near
+    # face (y = -1.75 cm) at every height and the top face, but not the far face. The far extreme
+    # of the slice is the top face's far edge; the near one, any point of the near face.
+    w, length, h, step = 0.035, 0.11, 0.09, 0.0015
+    x, z = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(0.0, h, step))
+    near = np.stack([x.ravel(), np.full(x.size, -w / 2), z.ravel()], 1)
+    x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2, w / 2, step))
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
+    table = np.r_[near, top] + rng.normal(scale=0.0003, size=(near.shape[0] + top.shape[0], 3))
+    # camera 0.5 m away on the -y side, 45 degrees up, looking at the box: table frame to camera frame
+    eye = np.array([0.0, -0.35, 0.35 + h / 2])
+    forward = -eye / np.linalg.norm(eye)
+    right = np.array([1.0, 0.0, 0.0])
+    down = np.cross(forward, right)
+    rot = np.stack([right, down, forward])
+    cam = (table - eye) @ rot.T
+    up = rot @ np.array([0.0, 0.0, 1.0])
+    feats = object_features(cam, up, tip_size_mm=25)
+    primary = grasp_frames(feats)[0]
+    assert abs(primary.width - w) < 0.004  # across the thickness
+    heights = (primary.initial @ rot + eye)[:, 2]  # back in the table frame
+    # Both initial points near the top, at one height: the closing line runs along the table
+    # (before, the near one could lie anywhere down the face and the line fall steeply).
+    assert abs(heights[0] - heights[1]) < 0.004
+    assert heights.min() > h - 0.006
