@@ -1,0 +1,42 @@
+"""benchmarks.shapes: the procedural meshes are closed, outward and of their stated size."""
+
+import numpy as np
+import pytest
+
+from benchmarks.shapes import SHAPES, box, main, revolve
+from geograspevo.synth import load_mesh
+
+
+def _edge_counts(triangles: np.ndarray) -> np.ndarray:
+    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return counts
+
+
+def _volume(v: np.ndarray, t: np.ndarray) -> float:
+    return float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0)
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_shape_is_closed_and_outward(name):
+    v, t = SHAPES[name]()
+    assert np.all(_edge_counts(t) == 2)  # every edge shared by exactly two triangles: watertight
+    assert _volume(v, t) > 0  # outward winding
+    assert v[:, 2].min() == pytest.approx(0.0)  # standing on z = 0
+
+
+def test_box_and_cylinder_volumes_are_exact():
+    v, t = box(0.09, 0.038, 0.175)
+    assert _volume(v, t) == pytest.approx(0.09 * 0.038 * 0.175)
+    v, t = revolve([(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.0, 0.1)], segments=256)
+    assert _volume(v, t) == pytest.approx(np.pi * 0.03**2 * 0.1, rel=1e-3)  # inscribed polygon
+
+
+def test_main_writes_loadable_meshes(tmp_path):
+    assert main([str(tmp_path)]) == 0
+    files = sorted(tmp_path.glob("*.ply"))
+    assert [f.stem for f in files] == sorted(SHAPES)
+    mug = load_mesh(tmp_path / "cup.ply")
+    extent = np.ptp(mug.vertices, axis=0)
+    assert extent == pytest.approx([0.084, 0.084, 0.095], abs=1e-3)
+    assert main([]) == 2  # usage
