@@ -3,7 +3,7 @@
 ``python -m benchmarks.shapes OUT_DIR`` writes them as PLY (metres, z up, outward triangles):
 boxes like YCB's sugar box (004), pudding box (008) and a 72 mm cube, cylinders like the tuna
 can (007), a slim chips can and a 18 mm marker (040), a 64 mm ball, and three solids of
-revolution: a bottle with a neck, an open cup with 2 to 4 mm walls and a flared bowl. None of
+revolution: a bottle with a neck, an open cup with 4 mm walls and a flared bowl. None of
 the defaults was tuned on them, so ``geograspevo evaluate --meshes OUT_DIR`` on them is a check
 on shapes the seven shared meshes do not cover (docs/evaluation.md, "Shapes not tuned on").
 """
@@ -26,7 +26,16 @@ _BOWL = [(0.0, 0.0), (0.035, 0.0), (0.075, 0.055), (0.071, 0.055), (0.032, 0.005
 
 def revolve(profile: list[tuple[float, float]], segments: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (V, 3) and outward triangles (T, 3) of the solid swept by an ``(r, z)`` profile
-    about the z axis; profile points with ``r = 0`` become single pole vertices."""
+    about the z axis; profile points with ``r = 0`` become single pole vertices.
+
+    The profile must start and end on the axis (a closed solid), with no point repeated and no
+    two consecutive points on the axis; anything else raises ValueError.
+    """
+    radii = [r for r, _ in profile]
+    if len(profile) < 3 or radii[0] != 0.0 or radii[-1] != 0.0 or min(radii) < 0.0:
+        raise ValueError("a profile runs from the axis (r = 0) round to the axis, r >= 0")
+    if any(a == b or (a[0] == 0.0 and b[0] == 0.0) for a, b in zip(profile[:-1], profile[1:])):
+        raise ValueError("a profile repeats a point or runs along the axis")
     theta = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     ring = np.stack([np.cos(theta), np.sin(theta)], axis=1)
     vertices, rows = [], []
@@ -61,10 +70,12 @@ def box(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def cylinder(radius: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed cylinder of ``radius`` standing on z = 0, ``height`` tall (a 64-gon)."""
     return revolve([(0.0, 0.0), (radius, 0.0), (radius, height), (0.0, height)])
 
 
 def sphere(radius: float, rings: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """A ball of ``radius`` resting on z = 0, ``rings`` bands from pole to pole."""
     phi = np.linspace(0.0, np.pi, rings + 1)
     return revolve([(float(radius * np.sin(p)) if 0 < i < rings else 0.0, float(radius * (1 - np.cos(p)))) for i, p in enumerate(phi)])
 
@@ -90,6 +101,7 @@ SHAPES = {
 
 
 def write_ply(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
+    """Write an ASCII PLY of the vertices (m) and triangles."""
     header = (
         f"ply\nformat ascii 1.0\nelement vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
         f"element face {len(triangles)}\nproperty list uchar int vertex_indices\nend_header\n"

@@ -423,25 +423,43 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     return augmented, side
 
 
-def _level_extremes(features: ObjectFeatures, slab: np.ndarray, s: np.ndarray, extremes: tuple[int, int], depth: float) -> tuple[int, int]:
-    """The two initial points: of the slice points ``slab`` (positions ``s`` along the closing
-    line) within ``depth`` of each extreme (``extremes``: indices into ``slab``), the pair
-    nearest one height.
+def _level_extremes(
+    features: ObjectFeatures, slab: np.ndarray, s: np.ndarray, extremes: tuple[int, int], depth: float, max_tilt_deg: float
+) -> tuple[int, int]:
+    """The two initial points (indices into ``features.cloud``): the slice's extremes
+    ``extremes`` (indices into its points ``slab``, at positions ``s`` along the closing line),
+    moved to one height when the line between them is steeper than a hand closes.
 
-    On a flat face every point of the slice is an extreme, at any height; and one view shows
-    the far side of a box only at its top edge. When the points near both extremes share a
-    range of heights, each side takes its point nearest the middle of that range, so that the
-    closing line between them runs along the table, as the hand closes; otherwise (a round
-    section, whose far side is completed later) the extremes themselves.
+    On a flat face every point of the slice is an extreme, at any height, and one view shows a
+    box's far face only at its top edge: the robust extremes can lie on a line that rises more
+    than ``max_tilt_deg``, which no tuple may use. Then, of the points within ``depth`` of each
+    extreme (and not beyond it), each side takes its most extreme one within half a voxel of the
+    middle of the heights both sides share (the nearest in height if none is that close). A line
+    already flat enough, a slice narrower than ``2 depth`` or sides that share no heights keep
+    the extremes.
     """
+    e0, e1 = extremes
     height = (features.cloud[slab] - features.centroid) @ features.up
-    sides = (np.flatnonzero(s <= s[extremes[0]] + depth), np.flatnonzero(s >= s[extremes[1]] - depth))
+    span = s[e1] - s[e0]
+    if span < 2.0 * depth or abs(height[e1] - height[e0]) <= span * np.tan(np.radians(max_tilt_deg)):
+        return int(slab[e0]), int(slab[e1])
+    sides = (
+        np.flatnonzero((s >= s[e0]) & (s <= s[e0] + depth)),
+        np.flatnonzero((s <= s[e1]) & (s >= s[e1] - depth)),
+    )
     lo = max(height[i].min() for i in sides)
     hi = min(height[i].max() for i in sides)
     if lo > hi:
-        return int(slab[extremes[0]]), int(slab[extremes[1]])
+        return int(slab[e0]), int(slab[e1])
     target = 0.5 * (lo + hi)
-    picks = [int(slab[i[np.argmin(np.abs(height[i] - target))]]) for i in sides]
+    band = 0.5 * features.leaf
+    picks = []
+    for members, sign in zip(sides, (1.0, -1.0)):  # side A is the low end of s
+        near = members[np.abs(height[members] - target) <= band]
+        if near.size:
+            picks.append(int(slab[near[np.argmin(sign * s[near])]]))
+        else:
+            picks.append(int(slab[members[np.argmin(np.abs(height[members] - target))]]))
     return picks[0], picks[1]
 
 
@@ -470,7 +488,9 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     s = (features.cloud[slab] - features.centroid) @ closing
     order = np.argsort(s, kind="stable")
     k = int(np.floor(_EXTREME_QUANTILE * (order.size - 1)))
-    ia, ib = _level_extremes(features, slab, s, (int(order[k]), int(order[order.size - 1 - k])), outline_depth)
+    ia, ib = _level_extremes(
+        features, slab, s, (int(order[k]), int(order[order.size - 1 - k])), outline_depth, params.closing_tilt_max_deg
+    )
     initial = features.cloud[[ia, ib]]
     _, initial_voxel = features.tree.query(initial)
     outline, outline_side, outline_mirror = _outline(features, axis, closing, outline_depth, params)

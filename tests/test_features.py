@@ -196,6 +196,30 @@ def test_normal_support_is_thinned_to_the_radius(rng):
     assert np.all(curvature < 1e-6)
 
 
+def _table_to_camera(table: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Camera-frame points and table normal for a camera 0.5 m away on the -y side, 45 degrees up."""
+    eye = np.array([0.0, -0.35, 0.35 + height / 2])
+    forward = -eye / np.linalg.norm(eye)
+    right = np.array([1.0, 0.0, 0.0])
+    rot = np.stack([right, np.cross(forward, right), forward])
+    return (table - eye) @ rot.T, rot @ np.array([0.0, 0.0, 1.0]), rot, eye
+
+
+def test_initial_points_of_a_standing_can_keep_its_width(rng):
+    # The front half of a 6 cm can, 10 cm high, and its top: both silhouettes share every
+    # height, and levelling must not pull the initial points inside the extremes.
+    r, h, step = 0.03, 0.1, 0.0015
+    t, z = np.meshgrid(np.arange(np.pi, 2 * np.pi, step / r), np.arange(0.0, h, step))
+    side = np.stack([r * np.cos(t.ravel()), r * np.sin(t.ravel()), z.ravel()], 1)
+    x, y = np.meshgrid(np.arange(-r, r, step), np.arange(-r, r, step))
+    keep = x.ravel() ** 2 + y.ravel() ** 2 <= r * r
+    top = np.stack([x.ravel()[keep], y.ravel()[keep], np.full(keep.sum(), h)], 1)
+    table = np.r_[side, top] + rng.normal(scale=0.0003, size=(side.shape[0] + top.shape[0], 3))
+    cam, up, _, _ = _table_to_camera(table, h)
+    primary = grasp_frames(object_features(cam, up, tip_size_mm=25))[0]
+    assert abs(primary.width - 2 * r) < 0.0015
+
+
 def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
     # A 3.5 x 11 x 9 cm box standing on its long edge, seen from the -y side and above: the near
     # face (y = -1.75 cm) at every height and the top face, but not the far face. The far extreme
@@ -206,14 +230,7 @@ def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
     x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2, w / 2, step))
     top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
     table = np.r_[near, top] + rng.normal(scale=0.0003, size=(near.shape[0] + top.shape[0], 3))
-    # camera 0.5 m away on the -y side, 45 degrees up, looking at the box: table frame to camera frame
-    eye = np.array([0.0, -0.35, 0.35 + h / 2])
-    forward = -eye / np.linalg.norm(eye)
-    right = np.array([1.0, 0.0, 0.0])
-    down = np.cross(forward, right)
-    rot = np.stack([right, down, forward])
-    cam = (table - eye) @ rot.T
-    up = rot @ np.array([0.0, 0.0, 1.0])
+    cam, up, rot, eye = _table_to_camera(table, h)
     feats = object_features(cam, up, tip_size_mm=25)
     primary = grasp_frames(feats)[0]
     assert abs(primary.width - w) < 0.004  # across the thickness

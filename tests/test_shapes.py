@@ -13,6 +13,12 @@ def _edge_counts(triangles: np.ndarray) -> np.ndarray:
     return counts
 
 
+def _directed_unique(triangles: np.ndarray) -> bool:
+    """Each directed edge once: neighbouring triangles wind the same way (none flipped)."""
+    directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.unique(directed, axis=0).shape[0] == directed.shape[0]
+
+
 def _volume(v: np.ndarray, t: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0)
 
@@ -21,6 +27,7 @@ def _volume(v: np.ndarray, t: np.ndarray) -> float:
 def test_shape_is_closed_and_outward(name):
     v, t = SHAPES[name]()
     assert np.all(_edge_counts(t) == 2)  # every edge shared by exactly two triangles: watertight
+    assert _directed_unique(t)  # consistently wound
     assert _volume(v, t) > 0  # outward winding
     assert v[:, 2].min() == pytest.approx(0.0)  # standing on z = 0
 
@@ -30,6 +37,22 @@ def test_box_and_cylinder_volumes_are_exact():
     assert _volume(v, t) == pytest.approx(0.09 * 0.038 * 0.175)
     v, t = revolve([(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.0, 0.1)], segments=256)
     assert _volume(v, t) == pytest.approx(np.pi * 0.03**2 * 0.1, rel=1e-3)  # inscribed polygon
+
+
+def test_a_flipped_triangle_is_caught():
+    v, t = box(0.1, 0.1, 0.1)
+    t = t.copy()
+    t[3] = t[3, ::-1]
+    assert np.all(_edge_counts(t) == 2) and not _directed_unique(t)
+
+
+@pytest.mark.parametrize(
+    "profile",
+    [[(0.01, 0.0), (0.01, 0.1), (0.0, 0.1)], [(0.0, 0.0), (0.0, 0.05), (0.01, 0.1), (0.0, 0.1)], [(0.0, 0.0), (0.01, 0.0), (0.01, 0.0), (0.0, 0.1)]],
+)
+def test_revolve_rejects_open_or_degenerate_profiles(profile):
+    with pytest.raises(ValueError):
+        revolve(profile)
 
 
 def test_main_writes_loadable_meshes(tmp_path):
