@@ -12,6 +12,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from .geometry import member_covariances, smallest_eigenvectors, voxel_groups, voxel_means
 from .params import ClusterParams
+from .plane import project_2d, signed_distance
 
 __all__ = ["Cluster", "euclidean_clusters", "convex_segments"]
 
@@ -73,6 +74,7 @@ def euclidean_clusters(
         between = pairs[:0]
     if params.split and plane is not None:
         plane = np.asarray(plane, dtype=np.float64)
+        plane = plane / np.linalg.norm(plane[:3])  # any scale in, heights in metres out
         voxel_label = _join_insides(centres, counts, between, voxel_label, plane, params)
         voxel_label = _absorb_slivers(centres, counts, between, voxel_label, plane, params)
     return _clusters(points, voxel_label[inverse], params)
@@ -200,8 +202,8 @@ def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np
     Each centre's neighbourhood is itself and its partners in the pairs ``(i, j)``. The sums of
     the moments ``(1, q, q q^T)``, ``q`` taken about the centres' mean, come from one sparse
     product, so no second KD-tree search is needed. A neighbourhood of fewer than 4 members
-    (the centre included) or a line-like one (middle eigenvalue under 5 % of the largest) gets
-    variation 1: no surface.
+    (the centre included) or a line-like one (middle eigenvalue under ``_LINE_RATIO`` of the
+    largest) gets variation 1: no surface.
     """
     n = centres.shape[0]
     rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
@@ -253,19 +255,19 @@ def _join_best(label: np.ndarray, src: np.ndarray, dst: np.ndarray, n_labels: in
     return _components(n_labels, np.c_[s[first], d[first]])[label]
 
 
-def _object_sized(centres: np.ndarray, counts: np.ndarray, label: np.ndarray, params: ClusterParams) -> np.ndarray:
-    """Per label: whether its piece could be an object (at most ``max_points`` points and
-    ``max_extent`` across its centres' bounding box), not a shelf or a whole table."""
-    n_labels = int(label.max()) + 1
-    order = np.argsort(label, kind="stable")
-    voxels = np.bincount(label, minlength=n_labels)
-    starts = np.r_[0, np.cumsum(voxels)][:-1]
-    present = voxels > 0
+def _object_sized(
+    centres: np.ndarray, counts: np.ndarray, label: np.ndarray, params: ClusterParams, order: np.ndarray, starts: np.ndarray
+) -> np.ndarray:
+    """Per label (grouped by :func:`_groups`): whether its piece could be an object (at most
+    ``max_points`` points and ``max_extent`` across its centres' bounding box), not a shelf or a
+    whole table."""
+    n_labels = starts.size - 1
+    present = np.diff(starts) > 0
     sorted_centres = centres[order]
     low = np.full((n_labels, 3), np.inf)
     high = np.full((n_labels, 3), -np.inf)
-    low[present] = np.minimum.reduceat(sorted_centres, starts[present], axis=0)
-    high[present] = np.maximum.reduceat(sorted_centres, starts[present], axis=0)
+    low[present] = np.minimum.reduceat(sorted_centres, starts[:-1][present], axis=0)
+    high[present] = np.maximum.reduceat(sorted_centres, starts[:-1][present], axis=0)
     extent = np.where(present, np.linalg.norm(high - low, axis=1), np.inf)
     return present & (np.bincount(label, weights=counts, minlength=n_labels) <= params.max_points) & (extent <= params.max_extent)
 
@@ -289,19 +291,14 @@ def _join_insides(
     the wall. A wall must be object-sized (:func:`_object_sized`) and hold at least
     ``region_min_voxels`` centres: a crate or a shelf keeps what stands inside it apart.
     """
-    normal = plane[:3] / np.linalg.norm(plane[:3])
-    height = _heights(centres, plane)
-    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    flat = np.c_[centres @ e1, centres @ np.cross(normal, e1)]
+    flat = project_2d(centres, plane)
     n_labels = int(label.max()) + 1
     size = np.bincount(label, weights=counts, minlength=n_labels)
-    voxels = np.bincount(label, minlength=n_labels)
-    order = np.argsort(label, kind="stable")
-    starts = np.r_[0, np.cumsum(voxels)]
+    order, starts = _groups(label, n_labels)
+    voxels = np.diff(starts)
     pieces = [k for k in range(n_labels) if size[k] >= params.min_points]
-    top = _tops(height, label, pieces)
-    sized = _object_sized(centres, counts, label, params)
+    top = _tops(signed_distance(centres, plane), order, starts, pieces)
+    sized = _object_sized(centres, counts, label, params, order, starts)
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     touching = set(zip(a[a != b].tolist(), b[a != b].tolist()))
     join = []
@@ -342,30 +339,29 @@ def _absorb_slivers(
     not objects."""
     n_labels = int(label.max()) + 1
     size = np.bincount(label, weights=counts, minlength=n_labels)
-    top = _tops(_heights(centres, plane), label, np.flatnonzero(size > 0))
+    order, starts = _groups(label, n_labels)
+    top = _tops(signed_distance(centres, plane), order, starts, np.flatnonzero(size > 0))
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     x = a != b
     src, dst = np.r_[a[x], b[x]], np.r_[b[x], a[x]]
-    sized = _object_sized(centres, counts, label, params)
+    sized = _object_sized(centres, counts, label, params, order, starts)
     keep = (top[src] <= params.sliver_height) & (size[src] < params.container_small_share * size[dst]) & sized[dst]
     if not keep.any():
         return label
     return _join_best(label, src[keep], dst[keep], n_labels)
 
 
-def _heights(centres: np.ndarray, plane: np.ndarray) -> np.ndarray:
-    """Signed height of (V, 3) centres above the plane ``[a, b, c, d]`` (any scale), m."""
-    scale = np.linalg.norm(plane[:3])
-    return centres @ (plane[:3] / scale) + plane[3] / scale
-
-
-def _tops(height: np.ndarray, label: np.ndarray, pieces) -> np.ndarray:
-    """Per label, the 98th percentile of its centres' heights (the piece's top, robust to a few
-    stray centres); ``inf`` for labels not in ``pieces``."""
-    n_labels = int(label.max()) + 1
+def _groups(label: np.ndarray, n_labels: int) -> tuple[np.ndarray, np.ndarray]:
+    """The centres grouped by label: ``order`` (V,) sorts them by label, and the members of
+    label ``k`` are ``order[starts[k] : starts[k + 1]]`` (``starts`` has ``n_labels + 1`` entries)."""
     order = np.argsort(label, kind="stable")
-    starts = np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
-    top = np.full(n_labels, np.inf)
+    return order, np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
+
+
+def _tops(height: np.ndarray, order: np.ndarray, starts: np.ndarray, pieces) -> np.ndarray:
+    """Per label (grouped by :func:`_groups`), the 98th percentile of its centres' heights (the
+    piece's top, robust to a few stray centres); ``inf`` for labels not in ``pieces``."""
+    top = np.full(starts.size - 1, np.inf)
     for k in pieces:
         top[k] = np.percentile(height[order[starts[k] : starts[k + 1]]], 98)
     return top

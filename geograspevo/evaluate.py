@@ -154,9 +154,10 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     normals = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
     widths = np.ptp(hull @ normals.T, axis=0)  # rotating calipers: widths across each edge
     narrow = float(widths.min())
-    longest = max(float(np.ptp(vertices_table[:, 2])), float(np.ptp(hull @ dirs.T, axis=0).max()))
-    high = float(np.ptp(vertices_table[:, 2])) >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
-    return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high
+    height = float(np.ptp(vertices_table[:, 2]))
+    longest = max(height, float(np.ptp(hull @ dirs.T, axis=0).max()))
+    high_enough = height >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
+    return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough
 
 
 # --------------------------------------------------------------------------- metrics

@@ -10,7 +10,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
@@ -432,7 +431,7 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
         if upper is None or float(upper.normal @ plane.normal) < cos_max or upper.hull_2d is None:
             continue
         rise = float(np.median(signed_distance(kept[idx[upper.inliers]], plane.coefficients)))
-        if rise < params.plane.support_min_height or ConvexHull(upper.hull_2d).volume < params.plane.support_area:
+        if rise < params.plane.support_min_height or upper.area < params.plane.support_area:
             continue
         found.append((upper, idx))
     # Only if nothing else stands on the dominant plane: objects beside the raised surface (a

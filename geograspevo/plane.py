@@ -46,6 +46,15 @@ class Plane:
     def n_inliers(self) -> int:
         return int(self.inliers.sum())
 
+    @property
+    def area(self) -> float:
+        """Area of the inliers' convex hull (m^2; 0 without one): the shoelace formula over
+        ``hull_2d``, whose vertices Qhull lists in order round the hull."""
+        if self.hull_2d is None or self.hull_2d.shape[0] < 3:
+            return 0.0
+        x, y = self.hull_2d[:, 0], self.hull_2d[:, 1]
+        return float(0.5 * abs(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+
     def to_dict(self) -> dict:
         return {"coefficients": [round(float(c), 9) for c in self.coefficients], "n_inliers": self.n_inliers}
 

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from conftest import random_rotation
 from geograspevo.params import PlaneParams
@@ -101,3 +102,12 @@ def test_ransac_confidence_is_checked_and_one_means_every_hypothesis(rng):
     pts, truth, _ = _plane_scene(rng)
     plane = fit_plane(pts, PlaneParams(confidence=1.0), seed=0)
     assert abs(plane.coefficients[:3] @ truth[:3]) > 0.999
+
+
+def test_plane_area_is_the_hull_area():
+    from geograspevo.plane import Plane
+
+    square = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 0.3], [0.0, 0.3]])
+    plane = Plane(coefficients=np.array([0.0, 0.0, 1.0, 0.0]), inliers=np.ones(4, dtype=bool), hull_2d=square)
+    assert plane.area == pytest.approx(0.12)
+    assert Plane(coefficients=plane.coefficients, inliers=plane.inliers).area == 0.0
