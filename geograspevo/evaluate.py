@@ -44,6 +44,7 @@ __all__ = [
     "EvalParams",
     "geograsp_variant",
     "object_fits",
+    "in_view",
     "execute_grasp",
     "plan_metrics",
     "evaluate_scenes",
@@ -158,6 +159,24 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     longest = max(height, float(np.ptp(hull @ dirs.T, axis=0).max()))
     high_enough = height >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
     return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough
+
+
+def in_view(vertices_cam: np.ndarray, intrinsics) -> bool:
+    """Whether the whole object (its mesh vertices in the camera frame) lies in front of the
+    camera and inside the image.
+
+    An object cut by the image border is not wholly observed: nothing tells the pipeline where
+    it ends, and it refuses fingertip strokes that would start in space the camera did not see
+    (``pipeline._stroke_filter``). Such an object may still get a grasp, but it is not one that
+    must: "grasp found (fits)" counts only objects in view.
+    """
+    v = np.asarray(vertices_cam, dtype=np.float64)
+    z = v[:, 2]
+    if np.any(z <= 0):
+        return False
+    u = intrinsics.fx * v[:, 0] / z + intrinsics.cx
+    w = intrinsics.fy * v[:, 1] / z + intrinsics.cy
+    return bool(np.all((u >= 0) & (u <= intrinsics.width - 1) & (w >= 0) & (w <= intrinsics.height - 1)))
 
 
 # --------------------------------------------------------------------------- metrics
@@ -418,6 +437,7 @@ def evaluate_scenes(
                     "object": placed.name,
                     "visible_points": visible,
                     "fits": object_fits(verts_table, spec),
+                    "in_view": in_view(placed.vertices_cam, synthetic.intrinsics),
                 }
                 method_names = list(results) + (["random-antipodal"] if params.baselines else [])
                 for name in method_names:
@@ -553,7 +573,7 @@ def summarise(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[dict[
     for key in sorted(groups):
         g = groups[key]
         found = [r for r in g if r["found"]]
-        fits = [r for r in g if r["fits"] and r["found"]]
+        fits = [r for r in g if r["fits"] and r.get("in_view", True) and r["found"]]
         graspd = [r for r in g if r.get("grasp_found")]
         out.append(
             dict(
@@ -627,6 +647,13 @@ def write_report(
     write_atomic(out / "grasps.csv", buf.getvalue())
     parts = ["# GeoGraspEvo evaluation report", "", header.strip(), ""]
     if rows:
+        seen = {(r["scene"], r["object"]): r.get("in_view", True) for r in rows}
+        cut = sum(not v for v in seen.values())
+        parts += [
+            f"Objects: {len(seen)} (with at least {MIN_VISIBLE_POINTS} observed points); {cut} cut by the image border, "
+            "not counted in \"grasp found (fits)\" (docs/evaluation.md, \"in view\").",
+            "",
+        ]
         for split in ("held_out", "train"):
             sub = [r for r in rows if r["split"] == split]
             if not sub:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geograspevo import load_gripper
-from geograspevo.evaluate import EvalParams, evaluate_scenes, execute_grasp, geograsp_variant, object_fits, summarise, write_report
+from geograspevo.evaluate import EvalParams, evaluate_scenes, execute_grasp, geograsp_variant, in_view, object_fits, summarise, write_report
 from geograspevo.synth import _raycasting_scene
 
 
@@ -58,6 +58,31 @@ def test_object_fits():
     pen = np.array([[x, y, z] for x in (-0.06, 0.06) for y in (-0.009, 0.009) for z in (0.0, 0.018)])
     assert not object_fits(pen, g)  # 18 mm high: a 22 mm tip's centre would sit above its middle
     assert object_fits(pen * [1, 1, 1.5], g)  # 27 mm: at least a tip diameter and two clearances
+
+
+def test_in_view_is_the_whole_object_inside_the_image():
+    from geograspevo.io import Intrinsics
+
+    k = Intrinsics(width=640, height=480, fx=600.0, fy=600.0, cx=319.5, cy=239.5)
+    cube = np.array([[x, y, z] for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (0.57, 0.63)])
+    assert in_view(cube, k)
+    assert in_view(cube + [0.2, 0.0, 0.0], k)  # columns 481 to 561
+    assert not in_view(cube + [0.3, 0.0, 0.0], k)  # columns 576 to 667: cut by the right edge (639)
+    assert not in_view(cube - [0.0, 0.0, 0.6], k)  # partly behind the camera
+
+
+def test_grasp_found_counts_only_fitting_objects_in_view():
+    base = {"method": "geograspevo", "found": True, "fits": True, "in_view": True, "grasp_found": False, "ms_per_object": 1.0}
+    rows = [dict(base), dict(base, in_view=False), dict(base, fits=False)]
+    (s,) = summarise(rows, ["method"])
+    assert s["grasp_found_fitting"] == 0.0 and s["n"] == 3
+    rows[0]["grasp_found"] = False
+    rows.append(dict(base, grasp_found=True))
+    rows = [{**r, **({"planned_force_closure": True, "executed_force_closure": True, "executed_epsilon": 0.1,
+                      "executed_min_friction": 0.2, "planned_max_dist_m": 0.001, "tip_in_table": False,
+                      "tip_in_other_object": False, "tip_overlaps_object": False} if r["grasp_found"] else {})} for r in rows]
+    (s,) = summarise(rows, ["method"])
+    assert s["grasp_found_fitting"] == 0.5  # the cut and the unfitting objects are not in the denominator
 
 
 def test_geograsp_variant_is_two_fingers():
