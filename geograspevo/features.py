@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, ball_covariances, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter"]
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +28,8 @@ BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this mu
 _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
 _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
+ROUND_RMS_SHARE = 0.05  # a slice is round when its points lie within this RMS share of a circle's radius...
+ROUND_MIN_ARC_DEG = 90.0  # ...and cover at least this arc of it
 
 
 @dataclass(frozen=True, eq=False)
@@ -587,6 +589,36 @@ def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectPar
     """:func:`grasp_frames` one at a time: a frame's outline (and completion) is computed only
     when it is asked for, so a search that succeeds with the first frame never builds the rest."""
     return _built_frames(features, _closings(features), params)
+
+
+def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | None:
+    """The diameter of the frame's grasping-plane slice when its points lie on a circle (a can
+    or bottle, standing or lying), else None.
+
+    One view shows a round section on one side only, and the grazing rays at its silhouette
+    drop out, so its observed extremes are a chord's. The circle fitted (algebraic least
+    squares, in the plane orthogonal to ``frame.axis``) to the points of the slice gives the
+    section's true width whatever part of it is seen. The slice is round when the points'
+    RMS distance from the circle is at most ``ROUND_RMS_SHARE`` of its radius and they span at
+    least ``ROUND_MIN_ARC_DEG`` of it: a box's section (corners, flat faces) is not.
+    """
+    pts = features.cloud[frame.slice_mask] - features.centroid
+    if pts.shape[0] < 10:
+        return None
+    x, y = pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))
+    sol, *_ = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), -(x**2 + y**2), rcond=None)
+    cx, cy = -0.5 * sol[0], -0.5 * sol[1]
+    r2 = cx**2 + cy**2 - sol[2]
+    if not np.isfinite(r2) or r2 <= 0:
+        return None
+    r = float(np.sqrt(r2))
+    if np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)) > ROUND_RMS_SHARE * r:
+        return None
+    angle = np.sort(np.arctan2(y - cy, x - cx))
+    widest_gap = float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())
+    if np.degrees(2.0 * np.pi - widest_gap) < ROUND_MIN_ARC_DEG:
+        return None
+    return 2.0 * r
 
 
 def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:

@@ -15,7 +15,7 @@ from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
 from .errors import GeometryError
-from .features import camera_outside, iter_grasp_frames, object_features, observed_frame, with_outline
+from .features import camera_outside, iter_grasp_frames, object_features, observed_frame, section_diameter, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -281,9 +281,11 @@ def grasp_object(
         if frame is None:
             break
         if frame.width > gripper.max_opening_m:
-            with timer("features"):  # completed wider than the opening: the observed part may still fit
+            with timer("features"):  # completed wider than the opening: the observed part may still fit...
                 seen = observed_frame(features, frame, params.object)
-            if seen is not None and MIN_WIDTH_M <= seen.width <= gripper.max_opening_m:
+                round_width = section_diameter(features, frame)
+            # ...unless the section is round and wider than the opening: its observed part is a chord
+            if seen is not None and MIN_WIDTH_M <= seen.width <= gripper.max_opening_m and (round_width is None or round_width <= gripper.max_opening_m):
                 frame = seen
         if frame.width > gripper.max_opening_m:
             reasons.append(

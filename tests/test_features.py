@@ -239,3 +239,29 @@ def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
     # (before, the near one could lie anywhere down the face and the line fall steeply).
     assert abs(heights[0] - heights[1]) < 0.004
     assert heights.min() > h - 0.006
+
+
+def test_section_diameter_of_a_seen_arc_is_the_whole_circle(rng):
+    """A lying can of 9 cm seen from one side: its slice shows about 140 degrees of the circle."""
+    from geograspevo.features import GraspFrame, ObjectFeatures, section_diameter
+
+    t = np.radians(rng.uniform(-60.0, 80.0, 600))
+    x = rng.uniform(-0.05, 0.05, 600)
+    cloud = np.c_[x, 0.045 * np.cos(t), 0.045 + 0.045 * np.sin(t)] + rng.normal(scale=0.0007, size=(600, 3))
+    axis, closing = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+
+    def diameter(points):
+        feats = ObjectFeatures(cloud=points, points=points, normals=points, curvature=np.zeros(len(points)), centroid=points.mean(0),
+                               major_axis=axis, up=np.array([0, 0, 1.0]), view="side", upright=False, leaf=0.005, tree=None)
+        frame = GraspFrame(axis=axis, closing=closing, approach=np.array([0, 0, -1.0]), slice_mask=np.abs(points[:, 0]) <= 0.01,
+                           initial=points[:2], initial_voxel=np.zeros(2, dtype=np.int64), width=0.0, name="primary")
+        return section_diameter(feats, frame)
+
+    assert abs(diameter(cloud) - 0.09) < 0.003
+    # a box's section (two faces and a corner) is not round
+    s = rng.uniform(0.0, 0.06, 600)
+    box = np.where((np.arange(600) % 2 == 0)[:, None], np.c_[x, s, np.zeros(600)], np.c_[x, np.zeros(600), s])
+    assert diameter(box + rng.normal(scale=0.0005, size=box.shape)) is None
+    # nor is a short arc (a bump on a face)
+    arc = cloud[np.abs(np.degrees(t) - 10.0) < 20.0]
+    assert diameter(arc) is None

@@ -254,3 +254,19 @@ def test_a_large_raised_surface_beside_objects_is_not_the_support(rng):
     assert abs(result.plane["coefficients"][3] - top[3]) < 0.01
     assert not any("visible floor" in w for w in result.warnings)
     assert any(o.grasps and np.mean(truth[o.indices] == 2) > 0.9 for o in result.objects)
+
+
+def test_a_round_object_wider_than_the_opening_gets_no_chord_grasp(rng):
+    """A 9 cm can lying on the table and a parallel gripper opening 85 mm. The completed width
+    exceeds the opening; the observed part alone (a chord) would fit, but the section is round
+    and 9 cm across, so no grasp (features.section_diameter). A 7 cm can is grasped."""
+    from test_cluster import _box, _lying_can, _view
+
+    for radius, grasped in ((0.045, False), (0.035, True)):
+        v, t = _lying_can(radius, 0.14)
+        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (v, t)], np.random.default_rng(0), azimuth_deg=-120, elevation_deg=60, distance=0.7)
+        result = detect(points, "robotiq-2f-85", seed=0)
+        (can,) = [o for o in result.objects if np.mean(truth[o.indices] == 1) > 0.9]
+        assert bool(can.grasps) == grasped, (radius, can.reason)
+        if not grasped:
+            assert "exceeds the gripper's max opening" in can.reason
