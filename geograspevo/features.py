@@ -29,6 +29,7 @@ _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibilit
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
 _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
 ROUND_RMS_SHARE = 0.05  # a slice is round when its points lie within this RMS share of a circle's radius...
+ROUND_RMS_FLOOR_M = 0.0015  # ...or within this (the sensor's noise; a pen's section is smaller than its noise allows)...
 ROUND_MIN_ARC_DEG = 90.0  # ...and cover at least this arc of it
 
 
@@ -599,8 +600,9 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     drop out, so its observed extremes are a chord's. The circle fitted (algebraic least
     squares, in the plane orthogonal to ``frame.axis``) to the points of the slice gives the
     section's true width whatever part of it is seen. The slice is round when the points'
-    RMS distance from the circle is at most ``ROUND_RMS_SHARE`` of its radius and they span at
-    least ``ROUND_MIN_ARC_DEG`` of it: a box's section (corners, flat faces) is not.
+    RMS distance from the circle is at most ``ROUND_RMS_SHARE`` of its radius (or
+    ``ROUND_RMS_FLOOR_M``, the sensor's noise, if more) and they span at least
+    ``ROUND_MIN_ARC_DEG`` of it: a box's section (corners, flat faces) is not.
     """
     pts = features.cloud[frame.slice_mask] - features.centroid
     if pts.shape[0] < 10:
@@ -612,7 +614,7 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     if not np.isfinite(r2) or r2 <= 0:
         return None
     r = float(np.sqrt(r2))
-    if np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)) > ROUND_RMS_SHARE * r:
+    if np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)) > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
         return None
     angle = np.sort(np.arctan2(y - cy, x - cx))
     widest_gap = float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())

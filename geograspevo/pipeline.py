@@ -264,6 +264,7 @@ def grasp_object(
     # The thumb near the grasping plane first (both sides); then the paper's whole neighbourhood
     # of radius Gr, when the band has no tuple, or fewer distinct grasps than asked for
     # (alternatives ranked after the band's). ``rejected`` counts the last pass.
+    low_round = None  # the reason when the object is too low for a tip to reach a round section's widest line
     bands = (params.object.thumb_band_m, np.inf) if np.isfinite(params.object.thumb_band_m) else (np.inf,)
     if plane is not None and not params.keep_colliding:
         top = float(np.percentile(signed_distance(cloud, plane), 99))
@@ -275,6 +276,12 @@ def grasp_object(
                 f"{params.object.rim_drop_m * 1000:.1f} mm below the rim"
             )
             frames = iter(())
+        elif top < 2.0 * need:
+            low_round = (
+                f"object too low for the fingertips: its {{name}} section is round and its top is {top * 1000:.1f} mm above "
+                f"the table; a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up, above the widest "
+                f"line of a round section lower than {2 * need * 1000:.1f} mm, where the squeeze presses it into the table"
+            )
     while True:
         with timer("features"):
             frame = next(frames, None)
@@ -295,6 +302,12 @@ def grasp_object(
         if frame.width < MIN_WIDTH_M:
             reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
             continue
+        if low_round is not None and not params.keep_colliding:
+            with timer("features"):
+                round_section = section_diameter(features, frame) is not None
+            if round_section:  # a tip closing along the table would touch it above its widest line
+                reasons.append(low_round.format(name=frame.name))
+                continue
         frame_sides, frame_scores, frame_reasons = [], [], []  # the debug view's: the first pass that has tuples
         tried = dict.fromkeys(rejected, 0)
         with timer("candidates"):

@@ -270,3 +270,18 @@ def test_a_round_object_wider_than_the_opening_gets_no_chord_grasp(rng):
         assert bool(can.grasps) == grasped, (radius, can.reason)
         if not grasped:
             assert "exceeds the gripper's max opening" in can.reason
+
+
+def test_a_lying_pen_is_too_low_but_a_box_as_low_is_grasped():
+    """Both are about 2 cm high; robotiq-2f-85's 22 mm tips close with their centres 13 mm up.
+    On the pen's round section that is above its widest line (the squeeze presses it into the
+    table, docs/evaluation.md "fits"); on the box's vertical face any height below its top is."""
+    from test_cluster import _box, _lying_can, _view
+
+    for mesh, grasped in ((_lying_can(0.009, 0.13), False), (_box(-0.06, 0.06, -0.03, 0.03, 0.0, 0.022), True)):
+        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), mesh], np.random.default_rng(0), azimuth_deg=-90, elevation_deg=45, distance=0.6)
+        result = detect(points, "robotiq-2f-85", seed=0)
+        (obj,) = [o for o in result.objects if np.mean(truth[o.indices] == 1) > 0.9]
+        assert bool(obj.grasps) == grasped, obj.reason
+        if not grasped:
+            assert "too low" in obj.reason and "round" in obj.reason
