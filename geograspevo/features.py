@@ -605,7 +605,7 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     ``ROUND_MIN_ARC_DEG`` of it: a box's section (corners, flat faces) is not.
     """
     pts = features.cloud[frame.slice_mask] - features.centroid
-    if pts.shape[0] < 10:
+    if pts.shape[0] < 10 or not np.isfinite(pts).all():
         return None
     x, y = pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))
     sol, *_ = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), -(x**2 + y**2), rcond=None)

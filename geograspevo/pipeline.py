@@ -290,10 +290,11 @@ def grasp_object(
         if frame.width > gripper.max_opening_m:
             with timer("features"):  # completed wider than the opening: the observed part may still fit...
                 seen = observed_frame(features, frame, params.object)
-                round_width = section_diameter(features, frame)
-            # ...unless the section is round and wider than the opening: its observed part is a chord
-            if seen is not None and MIN_WIDTH_M <= seen.width <= gripper.max_opening_m and (round_width is None or round_width <= gripper.max_opening_m):
-                frame = seen
+                if seen is not None and MIN_WIDTH_M <= seen.width <= gripper.max_opening_m:
+                    # ...unless the section is round and wider than the opening: its observed part is a chord
+                    round_width = section_diameter(features, frame)
+                    if round_width is None or round_width <= gripper.max_opening_m:
+                        frame = seen
         if frame.width > gripper.max_opening_m:
             reasons.append(
                 f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m"
@@ -302,7 +303,7 @@ def grasp_object(
         if frame.width < MIN_WIDTH_M:
             reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
             continue
-        if low_round is not None and not params.keep_colliding:
+        if low_round is not None:  # set only with a plane and without keep_colliding
             with timer("features"):
                 round_section = section_diameter(features, frame) is not None
             if round_section:  # a tip closing along the table would touch it above its widest line

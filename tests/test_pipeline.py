@@ -278,8 +278,10 @@ def test_a_lying_pen_is_too_low_but_a_box_as_low_is_grasped():
     table, docs/evaluation.md "fits"); on the box's vertical face any height below its top is."""
     from test_cluster import _box, _lying_can, _view
 
+    # At 1.1 m the sensor's noise is larger than 5 % of the pen's radius: only the noise floor
+    # of features.section_diameter (ROUND_RMS_FLOOR_M) sees its section as round.
     for mesh, grasped in ((_lying_can(0.009, 0.13), False), (_box(-0.06, 0.06, -0.03, 0.03, 0.0, 0.022), True)):
-        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), mesh], np.random.default_rng(0), azimuth_deg=-90, elevation_deg=45, distance=0.6)
+        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), mesh], np.random.default_rng(0), azimuth_deg=-90, elevation_deg=45, distance=1.1)
         result = detect(points, "robotiq-2f-85", seed=0)
         (obj,) = [o for o in result.objects if np.mean(truth[o.indices] == 1) > 0.9]
         assert bool(obj.grasps) == grasped, obj.reason
