@@ -24,6 +24,7 @@ _MAX_NORMAL_POINTS = 30_000  # support points used for normal estimation, at mos
 NORMAL_SUPPORT_PER_RADIUS = 12.0  # the normal support is thinned to one point per (radius / this) cube
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
+STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
@@ -146,20 +147,41 @@ def _normals(points: np.ndarray, support: np.ndarray, radius: float, centroid: n
     return unit(normals), np.clip(curvature, 0.0, 1.0 / 3.0)
 
 
-def _resting_axis(points: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, bool]:
+def _straight_round(points: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether (N, 3) points seen along ``axis`` lie on one circle: a straight cylinder along it
+    (a lying can or bottle), its end caps inside the circle. The median distance of the points
+    from the fitted circle (algebraic least squares) must be at most ``STRAIGHT_ROUND_SHARE`` of
+    its radius; a curved object (a banana seen along its chord) or an oval one is not."""
+    e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
+    e2 = np.cross(axis, e1)
+    x, y = points @ e1, points @ e2
+    if x.size < 10 or not np.isfinite(x).all() or not np.isfinite(y).all():
+        return False
+    sol, *_ = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), -(x**2 + y**2), rcond=None)
+    cx, cy = -0.5 * sol[0], -0.5 * sol[1]
+    r2 = cx**2 + cy**2 - sol[2]
+    if not np.isfinite(r2) or r2 <= 0:
+        return False
+    r = float(np.sqrt(r2))
+    return float(np.median(np.abs(np.hypot(x - cx, y - cy) - r))) <= STRAIGHT_ROUND_SHARE * r
+
+
+def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
     horizontal extent (standing), else the main horizontal direction. That direction is the
     long side of the footprint's minimum-area rectangle when the footprint is a rectangle (a
-    box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle), else the PCA of
-    the points projected onto the table. One view samples a box's faces unevenly, which turns
+    box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle) or when the
+    ``cloud`` seen along that side lies on one circle (:func:`_straight_round`: a lying can seen
+    from one end, whose cap turns its footprint from a rectangle and its PCA axis 10 to 17
+    degrees across it), else the PCA of the points projected onto the table. One view samples a box's faces unevenly, which turns
     the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
     measured and not kept: docs/algorithm.md, section 2.)
     """
     axes_fp, fill = _footprint_axes(points, up)
-    if fill >= BOX_FOOTPRINT_FILL:
+    if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
         horizontal = axes_fp[1]
     else:
         flat = points - np.outer(points @ up, up)
@@ -204,7 +226,7 @@ def object_features(
         upright = abs(major @ up) >= np.cos(np.radians(params.upright_angle_deg))
     else:  # resting on a table: the axis is the table normal or the main horizontal direction
         up = unit(np.asarray(up, dtype=np.float64))
-        major, upright = _resting_axis(points, up)
+        major, upright = _resting_axis(points, up, cloud)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself
         if major[int(np.argmax(np.abs(major)))] < 0:
             major = -major

@@ -265,3 +265,43 @@ def test_section_diameter_of_a_seen_arc_is_the_whole_circle(rng):
     # nor is a short arc (a bump on a face)
     arc = cloud[np.abs(np.degrees(t) - 10.0) < 20.0]
     assert diameter(arc) is None
+
+
+def test_straight_round_tells_a_can_from_a_bent_tube(rng):
+    """Seen along its axis a lying can's visible side and end cap lie on (and inside) one
+    circle; a banana-like tube bent along an arc does not."""
+    from geograspevo.features import _straight_round
+
+    t = np.radians(rng.uniform(-40.0, 200.0, 3000))
+    s = rng.uniform(-0.05, 0.05, 3000)
+    side = np.c_[s, 0.033 * np.cos(t), 0.033 * np.sin(t)]
+    rho, phi = 0.033 * np.sqrt(rng.uniform(0, 1, 400)), rng.uniform(0, 2 * np.pi, 400)
+    cap = np.c_[np.full(400, 0.05), rho * np.cos(phi), rho * np.sin(phi)]
+    noise = lambda p: p + rng.normal(scale=0.001, size=p.shape)  # noqa: E731
+    x = np.array([1.0, 0.0, 0.0])
+    assert _straight_round(noise(np.vstack([side, cap])), x)
+    bend = np.radians(s / 0.05 * 35.0)  # a banana: its centreline an arc of 70 degrees, radius 0.16 m
+    centre = np.c_[0.16 * np.sin(bend), 0.16 * (1 - np.cos(bend)), np.zeros_like(bend)]
+    banana = centre + np.c_[np.zeros_like(s), 0.018 * np.cos(t), 0.018 * np.sin(t)]
+    assert not _straight_round(noise(banana), x)
+
+
+def test_a_lying_can_seen_from_one_end_keeps_its_axis():
+    """Rendered: a 6.6 cm can lying along x, seen from 45 degrees azimuth and 25 degrees up. Its
+    cap turns the footprint from a rectangle (the hull fills under 90 % of it) and the PCA axis
+    14 degrees across the can; the footprint's long side, taken because the can seen along it is
+    round, is within 2 degrees."""
+    from test_cluster import _box, _lying_can, _view
+
+    from geograspevo import detect
+
+    v, t = _lying_can(0.033, 0.10)
+    points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (v, t)], np.random.default_rng(0), azimuth_deg=45, elevation_deg=25, distance=0.6)
+    e, a = np.radians(25.0), np.radians(45.0)
+    z = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    axis = np.stack([x, np.cross(z, x), z]) @ [1.0, 0.0, 0.0]  # the can's axis in the camera frame (as _view builds it)
+    result = detect(points, "robotiq-2f-85", seed=0)
+    (can,) = [o for o in result.objects if np.mean(truth[o.indices] == 1) > 0.9]
+    assert np.degrees(np.arccos(min(1.0, abs(float(np.asarray(can.major_axis) @ axis))))) < 2.0
