@@ -10,7 +10,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from .geometry import member_covariances, smallest_eigenvectors, voxel_groups, voxel_means
+from .geometry import fit_circle, member_covariances, smallest_eigenvectors, voxel_groups, voxel_means
 from .params import ClusterParams
 from .plane import project_2d, signed_distance
 
@@ -308,7 +308,7 @@ def _join_insides(
         foot = flat[order[starts[wall] : starts[wall + 1]]]
         lower = [k for k in pieces if k != wall and top[k] <= top[wall] + params.container_margin]
         small = [k for k in lower if size[k] < params.container_small_share * size[wall] and ((k, wall) in touching or (wall, k) in touching)]
-        centre, radius, rms = _fit_circle(foot)
+        centre, radius, rms = fit_circle(foot)
         if radius <= params.container_radius_max and rms <= params.container_roundness * radius:
             inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
         elif small and len(foot) >= 3:
@@ -365,18 +365,6 @@ def _tops(height: np.ndarray, order: np.ndarray, starts: np.ndarray, pieces) -> 
     for k in pieces:
         top[k] = np.percentile(height[order[starts[k] : starts[k + 1]]], 98)
     return top
-
-
-def _fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Least-squares (algebraic) circle through (K, 2) points: centre, radius, RMS radial residual."""
-    shift = xy.mean(axis=0)
-    q = xy - shift
-    a = np.c_[q, np.ones(len(q))]
-    sol, *_ = np.linalg.lstsq(a, (q**2).sum(axis=1), rcond=None)
-    centre = sol[:2] / 2.0
-    radius = float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
-    rms = float(np.sqrt(np.mean((np.linalg.norm(q - centre, axis=1) - radius) ** 2)))
-    return centre + shift, radius, rms
 
 
 def _clusters(points: np.ndarray, label: np.ndarray, params: ClusterParams) -> tuple[list[Cluster], int]:

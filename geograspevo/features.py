@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import SightLines, ball_covariances, orthonormal_axes, unit, voxel_representatives
+from .geometry import SightLines, ball_covariances, fit_circle, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
 __all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter"]
@@ -154,16 +154,11 @@ def _straight_round(points: np.ndarray, axis: np.ndarray) -> bool:
     its radius; a curved object (a banana seen along its chord) or an oval one is not."""
     e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
     e2 = np.cross(axis, e1)
-    x, y = points @ e1, points @ e2
-    if x.size < 10 or not np.isfinite(x).all() or not np.isfinite(y).all():
+    xy = np.c_[points @ e1, points @ e2]
+    if xy.shape[0] < 10 or not np.isfinite(xy).all():
         return False
-    sol, *_ = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), -(x**2 + y**2), rcond=None)
-    cx, cy = -0.5 * sol[0], -0.5 * sol[1]
-    r2 = cx**2 + cy**2 - sol[2]
-    if not np.isfinite(r2) or r2 <= 0:
-        return False
-    r = float(np.sqrt(r2))
-    return float(np.median(np.abs(np.hypot(x - cx, y - cy) - r))) <= STRAIGHT_ROUND_SHARE * r
+    centre, r, _ = fit_circle(xy)
+    return r > 0 and float(np.median(np.abs(np.linalg.norm(xy - centre, axis=1) - r))) <= STRAIGHT_ROUND_SHARE * r
 
 
 def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
@@ -629,16 +624,11 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     pts = features.cloud[frame.slice_mask] - features.centroid
     if pts.shape[0] < 10 or not np.isfinite(pts).all():
         return None
-    x, y = pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))
-    sol, *_ = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), -(x**2 + y**2), rcond=None)
-    cx, cy = -0.5 * sol[0], -0.5 * sol[1]
-    r2 = cx**2 + cy**2 - sol[2]
-    if not np.isfinite(r2) or r2 <= 0:
+    xy = np.c_[pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))]
+    centre, r, rms = fit_circle(xy)
+    if r <= 0 or rms > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
         return None
-    r = float(np.sqrt(r2))
-    if np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)) > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
-        return None
-    angle = np.sort(np.arctan2(y - cy, x - cx))
+    angle = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
     widest_gap = float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())
     if np.degrees(2.0 * np.pi - widest_gap) < ROUND_MIN_ARC_DEG:
         return None

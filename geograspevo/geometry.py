@@ -8,7 +8,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "member_covariances", "smallest_eigenvectors", "unit", "orthonormal_axes", "SightLines"]
+__all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "member_covariances", "smallest_eigenvectors", "fit_circle", "unit", "orthonormal_axes", "SightLines"]
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # the six entries of a symmetric 3x3
@@ -243,6 +243,22 @@ def smallest_eigenvectors(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if weak.any():  # repeated smallest eigenvalue: eigh picks a vector of that eigenspace
         v[weak] = np.linalg.eigh(a[weak])[1][:, :, 0]
     return w, v
+
+
+def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least-squares (algebraic) circle through (K, 2) points: centre, radius, RMS radial residual.
+
+    The points are taken about their mean, so the fit is as well conditioned far from the
+    origin as near it. A radius of 0 means no circle fits (the algebraic solution is imaginary).
+    """
+    shift = xy.mean(axis=0)
+    q = xy - shift
+    a = np.c_[q, np.ones(len(q))]
+    sol, *_ = np.linalg.lstsq(a, (q**2).sum(axis=1), rcond=None)
+    centre = sol[:2] / 2.0
+    radius = float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+    rms = float(np.sqrt(np.mean((np.linalg.norm(q - centre, axis=1) - radius) ** 2)))
+    return centre + shift, radius, rms
 
 
 def orthonormal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
