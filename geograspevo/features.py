@@ -324,10 +324,13 @@ def _hidden_side(
     closing fingertip slips. Following Bohg et al. (ICRA 2011, "Mind the gap"), the far side is
     completed by symmetry: in each slab the near side's outline points (``members[near]``) are mirrored across the
     vertical symmetry plane (:func:`_mirror_offsets`) and used where the mirror reaches more
-    than ``depth`` beyond what is seen, and only where the observed surface hides it from the
-    camera (:func:`_in_shadow`).
+    than ``depth`` beyond what is seen (those slabs' seen far outline is replaced), and only
+    where the observed surface hides it from the camera (:func:`_in_shadow`). On a lying
+    object a slab whose far extreme is seen at the right place but only near its top (a box's
+    far face seen over its top edge) keeps it and gains the mirror images of the near outline
+    points more than two voxels below the lowest far outline point seen there.
 
-    Returns ``(hidden side, slabs completed, mirrored cloud indices, their plane offsets)``, or
+    Returns ``(hidden side, slabs replaced, mirrored cloud indices, their plane offsets)``, or
     None when the camera is not outside the object (not a camera-frame cloud) or nothing is
     completed.
     """
@@ -343,16 +346,26 @@ def _hidden_side(
     reach = sign * (2.0 * offsets - near_extreme)  # the mirror image's reach on the far side
     with np.errstate(invalid="ignore"):  # slabs with no points have -inf extremes
         gain = np.nan_to_num(reach - best[far], nan=-np.inf)
-    candidates = near_members[gain[slab[near_members]] > depth]
+    replace = gain[slab[near_members]] > depth
+    extend = np.zeros(near_members.size, dtype=bool)
+    if not features.upright:
+        # A slab whose far extreme is seen only near its top keeps it and gains the mirror
+        # images of the near side's outline below the lowest far outline point seen there.
+        height = rel @ features.up
+        far_low = np.full(n_slabs, np.inf)
+        np.minimum.at(far_low, slab[members[far]], height[members[far]])
+        extend = ~replace & (height[near_members] < far_low[slab[near_members]] - 2.0 * features.leaf)
+    candidates = near_members[replace | extend]
     if candidates.size == 0:
         return None
+    replaced = replace[replace | extend]
     c = offsets[slab[candidates]]
     mirrored = _mirror_points(features, closing, candidates, c)
     ok = _in_shadow(mirrored, features, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(centroid), params.shadow_tolerance_m)
-    candidates, c = candidates[ok], c[ok]
+    candidates, c, replaced = candidates[ok], c[ok], replaced[ok]
     if candidates.size == 0:
         return None
-    return far, np.unique(slab[candidates]), candidates, c
+    return far, np.unique(slab[candidates[replaced]]), candidates, c
 
 
 def _outline(
@@ -483,6 +496,54 @@ def _level_extremes(
     return picks[0], picks[1]
 
 
+def _level_completed(
+    features: ObjectFeatures, slab: np.ndarray, closing: np.ndarray, initial: np.ndarray, far: int, mirrored: np.ndarray, depth: float
+) -> tuple[np.ndarray, list[bool]] | None:
+    """The initial points levelled over the observed and the completed points (``mirrored``:
+    the far side's completion in the slice), or None when the sides share no heights.
+
+    A slab whose far extreme is seen only at its top edge (a box's or a lidded can's far face)
+    keeps that extreme, at the right place along the closing line, but a fingertip closing
+    there meets the edge, and the thumb's neighbourhood does not reach down the face. Of the
+    observed points within ``depth`` of the near extreme and the observed and completed points
+    within ``depth`` of the far one, each side takes its most extreme one within half a voxel
+    of the middle of the heights both sides share (over more than a voxel); the far side's is
+    a completed (predicted) point when the completion gives it.
+    """
+    c = features.centroid
+    sign = 1.0 if far == 1 else -1.0
+    near = 1 - far
+    obs = features.cloud[slab]
+    reach_obs = (obs - c) @ closing
+    reach_far = sign * ((initial[far] - c) @ closing)
+    reach_near = -sign * ((initial[near] - c) @ closing)
+    near_pts = obs[(-sign * reach_obs >= reach_near - depth) & (-sign * reach_obs <= reach_near)]
+    far_obs = obs[(sign * reach_obs >= reach_far - depth) & (sign * reach_obs <= reach_far)]
+    far_mir = mirrored[np.abs(sign * ((mirrored - c) @ closing) - reach_far) <= depth]
+    if near_pts.shape[0] == 0 or far_mir.shape[0] == 0:
+        return None
+    far_pts = np.vstack([far_obs, far_mir])
+    far_pred = np.r_[np.zeros(far_obs.shape[0], dtype=bool), np.ones(far_mir.shape[0], dtype=bool)]
+    h_near = (near_pts - c) @ features.up
+    h_far = (far_pts - c) @ features.up
+    lo, hi = max(h_near.min(), h_far.min()), min(h_near.max(), h_far.max())
+    if lo > hi or hi - lo <= features.leaf:
+        return None
+    target = 0.5 * (lo + hi)
+    band = 0.5 * features.leaf
+    out = initial.copy()
+    predicted = [False, False]
+    for pts, h, sgn, side in ((near_pts, h_near, -sign, near), (far_pts, h_far, sign, far)):
+        close = np.flatnonzero(np.abs(h - target) <= band)
+        if close.size == 0:
+            close = np.array([int(np.argmin(np.abs(h - target)))])
+        j = int(close[np.argmax(sgn * ((pts[close] - c) @ closing))])
+        out[side] = pts[j]
+        if side == far:
+            predicted[far] = bool(far_pred[j])
+    return out, predicted
+
+
 def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams) -> GraspFrame | None:
     slice_width, outline_depth = params.slice_width, params.outline_depth_m
     closing = unit(closing - (closing @ axis) * axis)
@@ -525,10 +586,14 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
             sign = 1.0 if far == 1 else -1.0
             reach = sign * ((pts[in_slice] - features.centroid) @ closing)
             j = int(np.argmax(reach))
-            if reach[j] > sign * ((initial[far] - features.centroid) @ closing):
+            if reach[j] > sign * ((initial[far] - features.centroid) @ closing) + outline_depth:
                 initial = initial.copy()
                 initial[far] = pts[in_slice][j]
                 predicted[far] = True
+            levelled = _level_completed(features, slab, closing, initial, far, pts[in_slice], 2.0 * outline_depth)
+            if levelled is not None:
+                initial, predicted = levelled
+                initial_voxel = features.tree.query(initial)[1]
     width = float((initial[1] - initial[0]) @ closing)
     return GraspFrame(
         axis=axis,

@@ -235,10 +235,36 @@ def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
     primary = grasp_frames(feats)[0]
     assert abs(primary.width - w) < 0.004  # across the thickness
     heights = (primary.initial @ rot + eye)[:, 2]  # back in the table frame
-    # Both initial points near the top, at one height: the closing line runs along the table
-    # (before, the near one could lie anywhere down the face and the line fall steeply).
+    # Both initial points at one height, so that the closing line runs along the table (before
+    # levelling, the near one could lie anywhere down the face and the line fall steeply), and
+    # half-way up the faces: the far face, unseen below its top edge, is completed by mirroring
+    # the near one (before that, both points sat at the top edge, where a fingertip catches it).
     assert abs(heights[0] - heights[1]) < 0.004
-    assert heights.min() > h - 0.006
+    assert abs(heights.mean() - h / 2) < 0.012
+    far = int(np.argmax(primary.initial @ (rot @ np.array([0.0, 1.0, 0.0]))))  # the +y side
+    assert primary.initial_predicted[far] and not primary.initial_predicted[1 - far]
+
+
+def test_a_lidded_box_is_grasped_below_its_lip(rng):
+    # A 5.2 cm deep box with a 3 mm lip round its top 6 mm (a potted-meat can), lying so that the
+    # camera sees its near face and top; the far face only at the lip. The extremes of the slice
+    # are on the lip; the initial points must come off it, to the middle of the faces.
+    w, length, h, lip, lip_h, step = 0.052, 0.10, 0.08, 0.003, 0.006, 0.0015
+    x, z = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(0.0, h, step))
+    y = np.where(z.ravel() > h - lip_h, -w / 2 - lip, -w / 2)
+    near = np.stack([x.ravel(), y, z.ravel()], 1)
+    x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2 - lip, w / 2 + lip, step))
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
+    x, z = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(h - lip_h, h, step))
+    far_lip = np.stack([x.ravel(), np.full(x.size, w / 2 + lip), z.ravel()], 1)  # seen over the top
+    table = np.r_[near, top, far_lip]
+    table = table + rng.normal(scale=0.0005, size=table.shape)
+    cam, up, rot, eye = _table_to_camera(table, h)
+    primary = grasp_frames(object_features(cam, up, tip_size_mm=20))[0]
+    heights = (primary.initial @ rot + eye)[:, 2]
+    assert abs(heights[0] - heights[1]) < 0.004
+    assert heights.max() < h - lip_h - 0.01  # off the lip by more than a tip radius
+    assert abs(primary.width - w) < 0.004
 
 
 def test_section_diameter_of_a_seen_arc_is_the_whole_circle(rng):
