@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import math
 import os
 import sys
 from pathlib import Path
@@ -31,6 +32,37 @@ def _setup_logging(verbose: int, quiet: bool) -> None:
     root = logging.getLogger("geograspevo")
     root.handlers[:] = [handler]
     root.setLevel(level)
+    # Python warnings from numpy or scipy (an empty text file, a NaN in a product) are for -vv:
+    # they would break the one-line error and say nothing the error does not.
+    logging.captureWarnings(True)
+    py_warnings = logging.getLogger("py.warnings")
+    py_warnings.handlers[:] = [handler]
+    py_warnings.propagate = False
+    py_warnings.setLevel(logging.WARNING if verbose > 1 else logging.CRITICAL)
+
+
+class _OneLineErrors(click.Group):
+    """A group whose usage errors (unknown option, bad value) are one line on stderr, exit 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except getattr(click.exceptions, "NoArgsIsHelpError", ()) as err:  # no command: the help
+            err.show()
+            sys.exit(err.exit_code)
+        except click.UsageError as err:
+            where = f" (see: {err.ctx.command_path} --help)" if err.ctx is not None else ""
+            click.echo(f"error: {err.format_message()}{where}", err=True)
+            sys.exit(err.exit_code)
+        except click.ClickException as err:
+            click.echo(f"error: {err.format_message()}", err=True)
+            sys.exit(err.exit_code)
+        except click.Abort:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        sys.exit(code if isinstance(code, int) else 0)
 
 
 def _guarded(func):
@@ -65,7 +97,7 @@ def _guarded(func):
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("-v", "--verbose", count=True, help="More log output (-vv for debug).")
 @click.option("-q", "--quiet", is_flag=True, help="Only errors.")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
@@ -88,6 +120,8 @@ def _parse_floats(text: str, n: int, what: str) -> list[float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise click.BadParameter(f"expected {n} comma-separated numbers for {what}, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise click.BadParameter(f"expected finite numbers for {what}, got {text!r}")
     if len(values) != n:
         raise click.BadParameter(f"expected {n} comma-separated numbers for {what}, got {len(values)}")
     return values
@@ -106,6 +140,8 @@ def _parse_weights(text: str):
             values[key] = float(value)
         except ValueError:
             raise click.BadParameter(f"weight {key}: {value!r} is not a number") from None
+        if not math.isfinite(values[key]):
+            raise click.BadParameter(f"weight {key}: {value!r} is not a finite number")
     return values, RankingWeights
 
 
@@ -138,7 +174,7 @@ def _summary(result) -> str:
 @click.option("--depth-unit", type=float, help="Metres per raw depth unit (overrides the intrinsics file; default 0.001).")
 @click.option("-g", "--gripper", default="paper-3f", show_default=True, help="Shipped gripper name or a YAML file.")
 @click.option("-o", "--output", type=click.Path(path_type=Path), help="Write the JSON here (default: stdout).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the RANSAC plane fit.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the RANSAC plane fit.")
 @click.option("-k", "--top-k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option("--weights", help="Ranking weights, e.g. antipodality=1.5,curvature=1 (others keep the gripper's).")
 @click.option("--box", help="Band-pass box xmin,xmax,ymin,ymax,zmin,zmax in metres (default -0.5,0.5,-0.5,0.5,0,1.5).")
@@ -195,6 +231,10 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
             from .errors import InputError
 
             raise InputError("output folder does not exist", source=str(target))
+    if viz_stages is not None and viz_stages.exists() and not viz_stages.is_dir():
+        from .errors import InputError
+
+        raise InputError("exists and is not a folder (--viz-stages writes a folder of pictures)", source=str(viz_stages))
     scene = load_scene(source, color=color, intrinsics=intrinsics, depth_unit_m=depth_unit)
     result = run_detect(scene, spec, seed=seed, params=params)
     text = dumps(result.to_dict(timing=not no_timing))
@@ -281,6 +321,8 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
         raise InputError(f"not a JSON result: {err}", source=str(result_json)) from None
     if not isinstance(data, dict) or "objects" not in data or "input" not in data:
         raise InputError("not a GeoGraspEvo result (no objects/input)", source=str(result_json))
+    if not isinstance(data["objects"], list) or not isinstance(data["input"], dict) or not (input_path or data["input"].get("path")):
+        raise InputError("not a GeoGraspEvo result (objects must be a list, input must name its path)", source=str(result_json))
     source = input_path or Path(data["input"]["path"])
     if data["input"].get("kind") == "rgbd" and intrinsics is None:
         folder = Path(source).parent
@@ -293,7 +335,10 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
         viz_module.open_interactive(data, scene)
         return
     target = output or result_json.with_suffix(".png")
-    viz_module.render_saved(data, scene, target)
+    try:
+        viz_module.render_saved(data, scene, target)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as err:
+        raise InputError(f"malformed result: {type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}", source=str(result_json)) from None
     click.echo(f"wrote {target}", err=True)
 
 
@@ -302,7 +347,7 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
 @click.option("--osd", type=click.Path(path_type=Path), help="Folder of OSD-labelled PCD clouds for segmentation accuracy.")
 @click.option("-g", "--gripper", "grippers", multiple=True, default=["paper-3f"], show_default=True, help="Gripper(s) to evaluate (repeat the option).")
 @click.option("-n", "--scenes", type=click.IntRange(1, 100000), default=50, show_default=True, help="Synthetic scenes per gripper.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--held-out", type=click.FloatRange(0, 0.95), default=0.3, show_default=True, help="Fraction of scenes (the last ones) held out from weight tuning.")
 @click.option("--tune-weights", is_flag=True, help="Choose the ranking weights on the training scenes, then report with them.")
 @click.option("--no-baselines", is_flag=True, help="Skip the random-antipodal and two-finger GeoGrasp baselines.")

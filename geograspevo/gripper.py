@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+import numbers
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -113,6 +114,8 @@ def load_gripper(name_or_path: str | Path | dict | GripperSpec) -> GripperSpec:
     if isinstance(name_or_path, dict):
         return gripper_from_dict(name_or_path, source="<dict>")
     text = str(name_or_path)
+    if not text.strip():
+        raise ConfigError("empty gripper name", hint="one of: " + ", ".join(list_grippers()) + ", or a path to a YAML file")
     path = Path(text)
     if not (path.suffix in (".yaml", ".yml") or path.exists() or "/" in text):
         shipped = _shipped_dir() / f"{text}.yaml"
@@ -126,6 +129,8 @@ def load_gripper(name_or_path: str | Path | dict | GripperSpec) -> GripperSpec:
         raise ConfigError("no such file", source=str(path))
     if path.is_dir():
         raise ConfigError("is a directory, expected a gripper YAML file", source=str(path))
+    if not path.is_file():  # a FIFO or a device would block or never end
+        raise ConfigError("not a regular file", source=str(path))
     try:
         raw = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
@@ -140,11 +145,16 @@ def load_gripper(name_or_path: str | Path | dict | GripperSpec) -> GripperSpec:
 
 
 def _number(value: Any, key: str, source: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{key}: expected a finite number, got {value!r}", source=source)
-    if positive and value <= 0:
+    try:
+        number = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
+    except OverflowError:  # an integer too large for a float
+        number = math.inf
+    if not math.isfinite(number):
+        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+        raise ConfigError(f"{key}: expected a finite number, got {shown}", source=source)
+    if positive and number <= 0:
         raise ConfigError(f"{key}: expected a positive number, got {value!r}", source=source)
-    return float(value)
+    return number
 
 
 def _string(value: Any, key: str, source: str) -> str:
@@ -176,8 +186,8 @@ def gripper_from_dict(data: Any, source: str = "<dict>") -> GripperSpec:
         raise ConfigError(f"description: expected a string, got {description!r}", source=source)
     tip_mm = _number(data["tip_size_mm"], "tip_size_mm", source, positive=True)
     max_open = _number(data["max_opening_m"], "max_opening_m", source, positive=True)
-    if tip_mm > 200:
-        raise ConfigError(f"tip_size_mm: {tip_mm} mm is implausible (expected up to 200 mm)", source=source)
+    if not 1.0 <= tip_mm <= 200:
+        raise ConfigError(f"tip_size_mm: {tip_mm} mm is implausible (expected 1 to 200 mm)", source=source)
     if max_open > 2.0:
         raise ConfigError(f"max_opening_m: {max_open} m is implausible (expected metres, up to 2)", source=source)
     friction = _number(data.get("friction", 0.5), "friction", source, positive=True)

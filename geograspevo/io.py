@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import logging
+import stat
 import struct
+import warnings
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +28,7 @@ log = logging.getLogger(__name__)
 CLOUD_SUFFIXES = {".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts", ".txt", ".npy"}
 IMAGE_SUFFIXES = {".png", ".tif", ".tiff"}
 MAX_PLAUSIBLE_M = 50.0  # a coordinate beyond this (in metres) means the file is not in metres
+MIN_PLAUSIBLE_DEPTH_M = 0.02  # a median depth below this (in metres) means a wrong depth unit
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,14 @@ class Intrinsics:
     depth_unit_m: float | None = None  # metres per raw depth unit, if the file says
 
     def __post_init__(self) -> None:
+        for key in ("width", "height"):
+            value = getattr(self, key)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise ConfigError(f"{key}: expected a whole number of pixels, got {value!r}")
+        for key in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, key)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ConfigError(f"{key}: expected a number, got {value!r}")
         for key in ("fx", "fy"):
             value = getattr(self, key)
             if not np.isfinite(value) or value <= 0:
@@ -157,13 +168,16 @@ def _estimate_intrinsics(points: np.ndarray, pixels: np.ndarray, width: int, hei
 # --------------------------------------------------------------------------- point clouds
 
 
-def _pcd_header(path: Path) -> dict[str, list[str]]:
+def _pcd_header(path: Path) -> tuple[dict[str, list[str]], int]:
+    """The header's fields (upper-case keys) and the byte offset where the data start."""
     header: dict[str, list[str]] = {}
+    offset = 0
     with open(path, "rb") as fh:
         for _ in range(64):
             line = fh.readline()
             if not line:
                 break
+            offset += len(line)
             text = line.decode("ascii", errors="replace").strip()
             if not text or text.startswith("#"):
                 continue
@@ -171,34 +185,112 @@ def _pcd_header(path: Path) -> dict[str, list[str]]:
             header[key.upper()] = values
             if key.upper() == "DATA":
                 break
-    return header
+    return header, offset
+
+
+_PCD_DATA = ("ascii", "binary", "binary_compressed")
+
+
+def _pcd_layout(header: dict[str, list[str]], source: str) -> tuple[list[str], list[str], list[int], list[int], int, int, int]:
+    """Fields, types, sizes, counts, width, height and point count of a PCD header, checked."""
+    fields = [f.lower() for f in header["FIELDS"]]
+    n = len(fields)
+    types = [t.upper() for t in header.get("TYPE", ["F"] * n)]
+    try:
+        sizes = [int(v) for v in header.get("SIZE", ["4"] * n)]
+        counts = [int(v) for v in header.get("COUNT", ["1"] * n)]
+        width = int(header.get("WIDTH", ["0"])[0])
+        height = int(header.get("HEIGHT", ["1"])[0])
+        n_declared = int(header.get("POINTS", [str(width * height)])[0])
+    except (ValueError, IndexError):
+        raise InputError("PCD header has a non-integer SIZE/COUNT/WIDTH/HEIGHT/POINTS", source=source) from None
+    if not (len(types) == len(sizes) == len(counts) == n):
+        raise InputError(f"PCD header lists {n} FIELDS but {len(types)} TYPE, {len(sizes)} SIZE, {len(counts)} COUNT", source=source)
+    if min(sizes + counts) <= 0 or width < 0 or height <= 0 or n_declared < 0:
+        raise InputError("PCD header has a non-positive SIZE, COUNT, HEIGHT or a negative WIDTH/POINTS", source=source)
+    if width * height != n_declared:
+        raise InputError(f"PCD header says WIDTH x HEIGHT = {width}x{height} but POINTS {n_declared}", source=source)
+    mode = header["DATA"][0].lower() if header["DATA"] else ""
+    if mode not in _PCD_DATA:
+        raise InputError(f"unsupported PCD DATA {mode!r} (expected ascii, binary or binary_compressed)", source=source)
+    for axis in "xyz":
+        i = fields.index(axis)
+        if types[i] != "F" or sizes[i] not in (4, 8) or counts[i] != 1:
+            raise InputError(f"PCD field {axis} is TYPE {types[i]} SIZE {sizes[i]} COUNT {counts[i]}: expected one float (F 4 or F 8)", source=source)
+    return fields, types, sizes, counts, width, height, n_declared
+
+
+def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_declared: int):
+    """x y z (rounded to their declared float size, as a binary file would hold them), colours
+    and labels of an ASCII PCD, read strictly: every row numeric, with one value per field
+    component, and as many rows as POINTS."""
+    source = str(path)
+    with open(path, "rb") as fh:
+        fh.seek(offset)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # an empty body: counted below
+                data = np.loadtxt(fh, dtype=np.float64, ndmin=2)
+        except ValueError as err:
+            raise InputError(f"malformed PCD data: {str(err).splitlines()[0]}", source=source) from None
+    n_cols = sum(counts)
+    if data.shape[0] != n_declared:
+        raise InputError(f"PCD header says {n_declared} points, the data has {data.shape[0]} rows", source=source)
+    if n_declared and data.shape[1] != n_cols:
+        raise InputError(f"PCD rows have {data.shape[1]} values, the header's fields {n_cols}", source=source)
+    start = np.cumsum([0] + counts[:-1])
+    column = {name: int(c) for name, c in zip(fields, start)}
+
+    def as_float(name):
+        values = data[:, column[name]] if n_declared else np.zeros(0)
+        return values.astype(np.float32).astype(np.float64) if sizes[fields.index(name)] == 4 else values
+
+    points = np.stack([as_float(a) for a in "xyz"], axis=1).reshape(-1, 3)
+    colors = labels = None
+    for name in ("rgb", "rgba"):
+        if name in column and n_declared:
+            i = fields.index(name)
+            raw = data[:, column[name]]
+            if types[i] == "F":
+                packed = raw.astype(np.float32).view(np.uint32)
+            else:
+                packed = np.where(np.isfinite(raw), raw, 0).astype(np.int64).astype(np.uint32)
+            colors = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(np.uint8)
+            break
+    if "label" in column and n_declared:
+        labels = np.nan_to_num(data[:, column["label"]]).astype(np.int64)
+    return points, colors, labels
 
 
 def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, tuple[int, int] | None]:
-    header = _pcd_header(path)
+    header, offset = _pcd_header(path)
     if "FIELDS" not in header or "DATA" not in header:
         raise InputError("not a PCD file (no FIELDS/DATA header)", source=str(path))
     fields = [f.lower() for f in header["FIELDS"]]
     if not {"x", "y", "z"} <= set(fields):
         raise InputError(f"PCD has no x y z fields (fields: {' '.join(fields)})", source=str(path))
-    try:
-        width = int(header.get("WIDTH", ["0"])[0])
-        height = int(header.get("HEIGHT", ["1"])[0])
-        n_declared = int(header.get("POINTS", [str(width * height)])[0])
-    except ValueError:
-        raise InputError("PCD header has a non-integer WIDTH/HEIGHT/POINTS", source=str(path)) from None
-    cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
-    attrs = set(cloud.point)
-    if "positions" not in attrs:
-        raise InputError("unreadable or truncated PCD (no points decoded)", source=str(path))
-    points = cloud.point["positions"].numpy().astype(np.float64)
-    if points.shape[0] != n_declared:
-        raise InputError(f"truncated PCD: header says {n_declared} points, read {points.shape[0]}", source=str(path))
-    colors = cloud.point["colors"].numpy() if "colors" in attrs else None
-    if colors is not None and colors.dtype != np.uint8:
-        colors = np.clip(np.asarray(colors, dtype=np.float64) * (255.0 if colors.max() <= 1.0 else 1.0), 0, 255)
-        colors = colors.astype(np.uint8)
-    labels = cloud.point["label"].numpy().reshape(-1).astype(np.int64) if "label" in attrs else None
+    fields, types, sizes, counts, width, height, n_declared = _pcd_layout(header, str(path))
+    mode = header["DATA"][0].lower()
+    if mode == "ascii":
+        points, colors, labels = _read_pcd_ascii(path, offset, fields, types, sizes, counts, n_declared)
+    else:
+        if mode == "binary":
+            need = n_declared * sum(sz * c for sz, c in zip(sizes, counts))
+            have = path.stat().st_size - offset
+            if have != need:
+                raise InputError(f"PCD header says {n_declared} points ({need} bytes), the file holds {have} data bytes", source=str(path))
+        cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+        attrs = set(cloud.point)
+        if "positions" not in attrs:
+            raise InputError("unreadable or truncated PCD (no points decoded)", source=str(path))
+        points = cloud.point["positions"].numpy().astype(np.float64)
+        if points.shape[0] != n_declared:
+            raise InputError(f"truncated PCD: header says {n_declared} points, read {points.shape[0]}", source=str(path))
+        colors = cloud.point["colors"].numpy() if "colors" in attrs else None
+        if colors is not None and colors.dtype != np.uint8:
+            colors = np.clip(np.asarray(colors, dtype=np.float64) * (255.0 if colors.max() <= 1.0 else 1.0), 0, 255)
+            colors = colors.astype(np.uint8)
+        labels = cloud.point["label"].numpy().reshape(-1).astype(np.int64) if "label" in attrs else None
     organised = (width, height) if height > 1 and width * height == points.shape[0] else None
     return points, colors, labels, organised
 
@@ -207,56 +299,118 @@ _PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort"
               "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
 
 
-def _check_ply(path: Path) -> None:
-    """Refuse a PLY whose header is missing or whose data is shorter than the header says
-    (Open3D would return garbage for a truncated file)."""
+def _check_ply(path: Path) -> tuple[str, list, int]:
+    """Refuse a PLY whose header is missing or malformed, that has no x y z vertex properties,
+    or whose data is shorter than the header says (Open3D would return garbage for a truncated
+    file). Returns the format, the elements ``[name, count, [(type, property), ...], has_list]``
+    and the byte offset where the data start."""
+    source = str(path)
     with open(path, "rb") as fh:
         if fh.readline().strip() != b"ply":
-            raise InputError("not a PLY file (no 'ply' magic)", source=str(path))
+            raise InputError("not a PLY file (no 'ply' magic)", source=source)
         fmt, elements, current = None, [], None
         for _ in range(10_000):
             line = fh.readline()
             if not line:
-                raise InputError("truncated PLY header (no end_header)", source=str(path))
+                raise InputError("truncated PLY header (no end_header)", source=source)
             words = line.decode("ascii", errors="replace").split()
             if not words:
                 continue
             if words[0] == "format" and len(words) > 1:
                 fmt = words[1]
-            elif words[0] == "element" and len(words) == 3:
+            elif words[0] == "element":
                 try:
-                    current = [words[1], int(words[2]), 0, False]
+                    if len(words) != 3:
+                        raise ValueError
+                    current = [words[1], int(words[2]), [], False]
                 except ValueError:
-                    raise InputError(f"bad PLY element line: {line.strip()!r}", source=str(path)) from None
+                    raise InputError(f"bad PLY element line: {line.strip()!r}", source=source) from None
+                if current[1] < 0:
+                    raise InputError(f"PLY element {words[1]} has a negative count {current[1]}", source=source)
                 elements.append(current)
-            elif words[0] == "property" and current is not None:
-                if words[1] == "list":
+            elif words[0] == "property":
+                if current is None:
+                    raise InputError("PLY property before any element", source=source)
+                if len(words) >= 5 and words[1] == "list":
                     current[3] = True
+                    current[2].append(("list", words[4]))
+                elif len(words) == 3 and words[1] in _PLY_SIZES:
+                    current[2].append((words[1], words[2]))
                 else:
-                    current[2] += _PLY_SIZES.get(words[1], 0)
+                    raise InputError(f"bad PLY property line: {line.strip()!r}", source=source)
             elif words[0] == "end_header":
                 break
         data_start = fh.tell()
+        vertex = next((e for e in elements if e[0] == "vertex"), None)
+        if vertex is None or not {"x", "y", "z"} <= {name for _, name in vertex[2]}:
+            raise InputError("PLY has no vertex element with x y z properties", source=source)
         if fmt == "ascii":
-            n_vertex = next((e[1] for e in elements if e[0] == "vertex"), 0)
             lines = sum(1 for line in fh if line.strip())
-            if lines < n_vertex:
-                raise InputError(f"truncated PLY: header says {n_vertex} vertices, file has {lines} data lines", source=str(path))
+            if lines < vertex[1]:
+                raise InputError(f"truncated PLY: header says {vertex[1]} vertices, file has {lines} data lines", source=source)
         elif fmt in ("binary_little_endian", "binary_big_endian"):
             need = 0
-            for name, count, stride, has_list in elements:
+            for name, count, props, has_list in elements:
                 if has_list:
                     break  # faces follow: their size is not known from the header
-                need += count * stride
+                need += count * sum(_PLY_SIZES[t] for t, _ in props)
             have = path.stat().st_size - data_start
             if have < need:
-                raise InputError(f"truncated PLY: {have} data bytes, the header needs at least {need}", source=str(path))
+                raise InputError(f"truncated PLY: {have} data bytes, the header needs at least {need}", source=source)
         else:
-            raise InputError(f"unknown PLY format {fmt!r}", source=str(path))
+            raise InputError(f"unknown PLY format {fmt!r}", source=source)
+    return fmt, elements, data_start
+
+
+def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """x y z (rounded to their declared float size) and colours of an ASCII PLY's vertices, read
+    strictly (``inf`` and ``nan`` are values, dropped later like a PCD's invalid points); None
+    when the vertex element has list properties or follows a list element (left to Open3D)."""
+    skip = 0
+    for name, count, props, has_list in elements:
+        if name == "vertex":
+            break
+        if has_list:
+            return None
+        skip += count
+    _, n_vertex, props, has_list = next(e for e in elements if e[0] == "vertex")
+    if has_list:
+        return None
+    names = [name for _, name in props]
+    with open(path, "rb") as fh:
+        fh.seek(data_start)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                data = np.loadtxt(fh, dtype=np.float64, ndmin=2, skiprows=skip, max_rows=n_vertex)
+        except ValueError as err:
+            raise InputError(f"malformed PLY vertex data: {str(err).splitlines()[0]}", source=str(path)) from None
+    if data.shape[0] != n_vertex or (n_vertex and data.shape[1] != len(props)):
+        raise InputError(f"PLY vertex rows: expected {n_vertex} of {len(props)} values, got {data.shape[0]} of {data.shape[1]}", source=str(path))
+    if n_vertex == 0:
+        return np.zeros((0, 3)), None
+
+    def column(name):
+        kind = props[names.index(name)][0]
+        values = data[:, names.index(name)]
+        return values.astype(np.float32).astype(np.float64) if kind in ("float", "float32") else values
+
+    points = np.stack([column(a) for a in "xyz"], axis=1)
+    colors = None
+    if {"red", "green", "blue"} <= set(names):
+        rgb = np.stack([data[:, names.index(c)] for c in ("red", "green", "blue")], axis=1)
+        if props[names.index("red")][0] in ("float", "float32", "double", "float64"):
+            rgb = rgb * 255.0
+        colors = np.clip(np.nan_to_num(rgb), 0, 255).astype(np.uint8)
+    return points, colors
 
 
 def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    _check_ply(path)
+    fmt, elements, data_start = _check_ply(path)
+    if fmt == "ascii":
+        parsed = _read_ply_ascii(path, elements, data_start)
+        if parsed is not None:
+            return parsed
     cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
     if "positions" not in set(cloud.point):
         raise InputError("unreadable or truncated PLY (no vertices decoded)", source=str(path))
@@ -380,9 +534,14 @@ def read_image(path: str | Path) -> np.ndarray:
         magic = fh.read(8)
     if suffix == ".png" and magic != b"\x89PNG\r\n\x1a\n":
         raise InputError("not a PNG file", source=str(path))
+    if suffix == ".png":
+        with open(path, "rb") as fh:
+            fh.seek(max(0, path.stat().st_size - 12))
+            if b"IEND" not in fh.read():  # Open3D decodes a truncated PNG's first rows silently
+                raise InputError("truncated PNG (no IEND chunk at its end)", source=str(path))
     image = o3d().io.read_image(str(path))
     arr = np.asarray(image)
-    if arr.size == 0:
+    if arr.ndim < 2 or arr.size == 0:
         raise InputError("unreadable or truncated image", source=str(path))
     return arr.copy()
 
@@ -418,6 +577,9 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
         width = width if width is not None else int(round(2 * k[0, 2] + 1))
         height = height if height is not None else int(round(2 * k[1, 2] + 1))
         log.info("%s: no image size given, assuming %dx%d", source, width, height)
+    for key, value in (("width", width), ("height", height)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) or value != int(value):
+            raise ConfigError(f"{key}: image size must be a whole number of pixels, got {value!r}", source=source)
     try:
         return Intrinsics(
             width=int(width),
@@ -443,7 +605,9 @@ def load_intrinsics(source: str | Path | dict | Intrinsics) -> Intrinsics:
     if isinstance(source, Intrinsics):
         return source
     if isinstance(source, dict):
-        return _intrinsics_from_mapping(source, "<intrinsics>")
+        return _checked_intrinsics(source, "<intrinsics>")
+    if not isinstance(source, (str, Path)):
+        raise ConfigError(f"intrinsics must be a file path, a mapping or Intrinsics, got {type(source).__name__}", source="<intrinsics>")
     path = Path(source)
     _check_file(path, error=ConfigError)
     try:
@@ -451,12 +615,18 @@ def load_intrinsics(source: str | Path | dict | Intrinsics) -> Intrinsics:
         data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (ValueError, yaml.YAMLError, UnicodeDecodeError) as err:
         raise ConfigError(f"cannot parse intrinsics: {str(err).splitlines()[0]}", source=str(path)) from None
+    return _checked_intrinsics(data, str(path))
+
+
+def _checked_intrinsics(data: Any, source: str) -> Intrinsics:
     try:
-        return _intrinsics_from_mapping(data, str(path))
-    except (TypeError, ValueError, KeyError) as err:
-        if isinstance(err, ConfigError):
-            raise
-        raise ConfigError(f"malformed intrinsics: {err}", source=str(path)) from None
+        return _intrinsics_from_mapping(data, source)
+    except ConfigError:
+        raise
+    except KeyError as err:
+        raise ConfigError(f"malformed intrinsics: missing key {err}", source=source) from None
+    except (TypeError, ValueError, OverflowError) as err:
+        raise ConfigError(f"malformed intrinsics: {str(err).splitlines()[0]}", source=source) from None
 
 
 # --------------------------------------------------------------------------- depth
@@ -485,6 +655,19 @@ def depth_to_points(depth_m: np.ndarray, intrinsics: Intrinsics) -> tuple[np.nda
 
 
 def _depth_in_metres(depth: np.ndarray, unit: float | None, source: str) -> np.ndarray:
+    metres = _depth_scaled(depth, unit, source)
+    valid = metres[np.isfinite(metres) & (metres > 0)]
+    if valid.size and np.median(valid) < MIN_PLAUSIBLE_DEPTH_M:
+        raise GeometryError(
+            f"depths have median {np.median(valid):.3g} m (depth unit {unit if unit is not None else 'default'}): "
+            "implausibly close for a depth camera",
+            source=source,
+            hint="check the depth unit: --depth-unit or the intrinsics' depth_unit_m (float depth is in metres)",
+        )
+    return metres
+
+
+def _depth_scaled(depth: np.ndarray, unit: float | None, source: str) -> np.ndarray:
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
     if depth.ndim != 2:
@@ -507,10 +690,16 @@ def _depth_in_metres(depth: np.ndarray, unit: float | None, source: str) -> np.n
 
 
 def _check_file(path: Path, error: type = InputError) -> None:
-    if not path.exists():
-        raise error("no such file", source=str(path))
-    if path.is_dir():
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise error("no such file", source=str(path)) from None
+    except OSError as err:
+        raise error(f"cannot read: {err.strerror}", source=str(path)[:200]) from None
+    if stat.S_ISDIR(mode):
         raise error("is a directory, expected a file", source=str(path))
+    if not stat.S_ISREG(mode):  # a FIFO or a device would block or never end
+        raise error("not a regular file", source=str(path))
     try:
         with open(path, "rb") as fh:
             head = fh.read(1)
@@ -552,6 +741,14 @@ def load_scene(
     """
     if isinstance(source, Scene):
         return source
+    if depth_unit_m is not None:
+        try:
+            unit_ok = np.isfinite(float(depth_unit_m)) and float(depth_unit_m) > 0
+        except (TypeError, ValueError):
+            unit_ok = False
+        if not unit_ok:
+            raise ConfigError(f"depth unit must be a positive number of metres, got {depth_unit_m!r}", source="--depth-unit")
+        depth_unit_m = float(depth_unit_m)
     if not isinstance(source, (str, Path)):
         pts = check_points(source)
         pts = pts[_finite_rows(pts)]
@@ -574,6 +771,8 @@ def load_scene(
             source=str(path),
             hint="expected .ply, .pcd, .xyz, .npy or a depth image (.png, .tif) with --intrinsics",
         )
+    if color is not None or depth_unit_m is not None:
+        log.warning("%s: a colour image and a depth unit apply to depth images only; ignored for a cloud", path)
     colors = labels = pixels = None
     organised = None
     if suffix == ".pcd":
@@ -670,6 +869,20 @@ def scene_from_depth(depth_m: np.ndarray, intrinsics: Intrinsics, image: np.ndar
     GeometryError
         Implausible (non-metre) depths.
     """
+    if not isinstance(intrinsics, Intrinsics):
+        raise ConfigError(f"intrinsics: expected Intrinsics (see load_intrinsics), got {type(intrinsics).__name__}", source=path)
+    depth_m = np.asarray(depth_m)
+    if depth_m.ndim != 2:
+        raise InputError(f"depth image must be (H, W), got shape {depth_m.shape}", source=path)
+    if depth_m.shape != (intrinsics.height, intrinsics.width):
+        raise ConfigError(
+            f"intrinsics are for {intrinsics.width}x{intrinsics.height} but the depth image is {depth_m.shape[1]}x{depth_m.shape[0]}", source=path
+        )
+    if image is not None:
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[:2] != depth_m.shape or image.shape[2] < 3:
+            raise InputError(f"colour image must be (H, W, 3) like the depth {depth_m.shape[1]}x{depth_m.shape[0]}, got shape {image.shape}", source=path)
+        image = np.ascontiguousarray(image[:, :, :3])
     points, pixels = depth_to_points(depth_m, intrinsics)
     _check_scale(points, path)
     colors = image.reshape(-1, 3)[pixels] if image is not None else None

@@ -7,6 +7,7 @@ All lengths are metres unless the name says otherwise. ``DetectParams`` groups t
 from __future__ import annotations
 
 import dataclasses
+import math
 import numbers
 from dataclasses import dataclass, field
 
@@ -25,6 +26,10 @@ __all__ = [
 TERM_NAMES = ("antipodality", "curvature", "perpendicularity", "distance", "linearity")
 
 
+def _finite_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
 @dataclass(frozen=True)
 class FilterParams:
     """Band-pass (pass-through) box in the camera frame, metres (paper: 1 m x 1 m x 1.5 m)."""
@@ -39,6 +44,9 @@ class FilterParams:
     def __post_init__(self) -> None:
         for axis in "xyz":
             lo, hi = getattr(self, f"{axis}_min"), getattr(self, f"{axis}_max")
+            for name, value in ((f"{axis}_min", lo), (f"{axis}_max", hi)):
+                if not _finite_number(value):
+                    raise ConfigError(f"band-pass {name}: expected a finite number of metres, got {value!r}")
             if not lo < hi:
                 raise ConfigError(f"band-pass {axis}: min {lo} must be below max {hi}")
 
@@ -139,6 +147,21 @@ class ObjectParams:
     shadow_tolerance_m: float = 0.003  # a completed point must lie this far behind the observed surface
     rim_drop_m: float = 0.0045  # contacts on an upward-facing rim move down this much (within the 5 mm contract)  # thumb-finger lines across the object rise or fall at most this from the table plane
 
+    def __post_init__(self) -> None:
+        for name in ("slice_width", "normal_radius_factor", "normal_radius_min", "outline_depth_m", "symmetry_band_m", "shadow_tolerance_m"):
+            if not _finite_number(getattr(self, name)) or getattr(self, name) <= 0:
+                raise ConfigError(f"object.{name}: expected a positive number, got {getattr(self, name)!r}")
+        if not (isinstance(self.thumb_band_m, numbers.Real) and self.thumb_band_m > 0):
+            raise ConfigError(f"object.thumb_band_m: expected a positive number (inf: no band), got {self.thumb_band_m!r}")
+        for name in ("aperture_tolerance_factor", "rim_drop_m"):
+            if not _finite_number(getattr(self, name)) or getattr(self, name) < 0:
+                raise ConfigError(f"object.{name}: expected a number >= 0, got {getattr(self, name)!r}")
+        for name in ("neighbour_normal_max_deg", "upright_angle_deg", "closing_tilt_max_deg"):
+            if not _finite_number(getattr(self, name)) or not 0 < getattr(self, name) <= 90:
+                raise ConfigError(f"object.{name}: expected an angle in (0, 90] degrees, got {getattr(self, name)!r}")
+        if not (isinstance(self.max_candidates, numbers.Integral) and not isinstance(self.max_candidates, bool) and self.max_candidates >= 1):
+            raise ConfigError(f"object.max_candidates: expected a whole number of at least 1, got {self.max_candidates!r}")
+
 
 @dataclass(frozen=True)
 class RankingWeights:
@@ -157,8 +180,8 @@ class RankingWeights:
     def __post_init__(self) -> None:
         for name in TERM_NAMES:
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
-                raise ConfigError(f"weights.{name}: expected a number >= 0, got {value!r}")
+            if not _finite_number(value) or not value >= 0:
+                raise ConfigError(f"weights.{name}: expected a finite number >= 0, got {value!r}")
         if sum(self.as_tuple()) <= 0:
             raise ConfigError("weights: at least one weight must be positive")
 
@@ -186,6 +209,11 @@ class DetectParams:
     friction: float | None = None  # None: the gripper's friction coefficient
 
     def __post_init__(self) -> None:
+        for name, cls in (("filter", FilterParams), ("plane", PlaneParams), ("cluster", ClusterParams), ("object", ObjectParams)):
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"{name}: expected {cls.__name__}, got {type(getattr(self, name)).__name__}")
+        if self.weights is not None and not isinstance(self.weights, RankingWeights):
+            raise ConfigError(f"weights: expected RankingWeights or None, got {type(self.weights).__name__}")
         if self.sort_by not in ("score", "epsilon"):
             raise ConfigError(f"sort_by must be 'score' or 'epsilon', got {self.sort_by!r}")
         if self.pose_convention not in ("z-approach", "x-approach"):

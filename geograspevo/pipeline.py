@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import numbers
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
-from .errors import GeometryError
+from .errors import ConfigError, GeometryError
 from .features import camera_outside, iter_grasp_frames, object_features, observed_frame, section_diameter, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
@@ -485,6 +486,10 @@ def detect(
     InputError, ConfigError, GeometryError
         Bad input, configuration, or a scene with no usable points.
     """
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
+    if params is not None and not isinstance(params, DetectParams):
+        raise ConfigError(f"params: expected DetectParams or None, got {type(params).__name__}")
     timer = _Timer()
     total_start = time.perf_counter()
     with timer("load"):
@@ -531,6 +536,19 @@ def detect(
             )
             plane = support
             cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
+    if plane is not None and not any(c.status == "ok" for c in clusters):
+        # Nothing stands on the origin's side of the plane: if something stands on the other,
+        # the origin is no viewpoint (a world or robot frame with z up, its origin below the
+        # table) and the table's top faces away from it.
+        flat_params = dataclasses.replace(cluster_params, split=False)  # the split needs a camera
+        flipped = plane.flipped()
+        f_idx, f_clusters, f_small = _above(kept, flipped, params, flat_params, timer)
+        if any(c.status == "ok" for c in f_clusters):
+            warnings.append(
+                "nothing stands on the plane's side towards the origin, objects stand on the other: "
+                "the origin is not the camera (a world frame?), so the plane's normal points away from it"
+            )
+            plane, cand_idx, clusters, n_small = flipped, f_idx, f_clusters, f_small
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)

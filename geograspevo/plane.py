@@ -58,6 +58,12 @@ class Plane:
     def to_dict(self) -> dict:
         return {"coefficients": [round(float(c), 9) for c in self.coefficients], "n_inliers": self.n_inliers}
 
+    def flipped(self) -> "Plane":
+        """The same plane with its normal reversed (``-coefficients``). :func:`plane_basis` of
+        ``-n`` is ``(-e1, e2)``, so the hull's first coordinate changes sign."""
+        hull = None if self.hull_2d is None else self.hull_2d * np.array([-1.0, 1.0])
+        return Plane(coefficients=-self.coefficients, inliers=self.inliers, hull_2d=hull)
+
     def footprint_inside(self, points: np.ndarray, margin: float) -> np.ndarray:
         """Whether each (M, 3) point projects onto the table (its hull grown by ``margin`` m)."""
         points = np.atleast_2d(points)

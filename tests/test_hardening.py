@@ -316,3 +316,162 @@ def test_object_cut_by_the_image_border(tmp_path):
         _finite_json(result.to_dict())
         for obj in result.objects:
             assert obj.grasps or obj.reason
+
+
+# ---------------------------------------------------------------- found by fuzzing (session 7)
+
+
+def _ascii_pcd(path, rows, fields="x y z", types="F F F", count=None, points=None, data="ascii"):
+    n = len(rows) if points is None else points
+    header = (
+        f"VERSION 0.7\nFIELDS {fields}\nSIZE {' '.join(['4'] * len(fields.split()))}\nTYPE {types}\n"
+        f"COUNT {' '.join(['1'] * len(fields.split()))}\nWIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA {data}\n"
+    )
+    path.write_text(header + "".join(" ".join(str(v) for v in r) + "\n" for r in rows))
+    return path
+
+
+@pytest.mark.parametrize(
+    "kind, message",
+    [
+        ("fewer_rows", "the data has 50 rows"),
+        ("more_rows", "the data has 100 rows"),
+        ("header_only", "the data has 0 rows"),
+        ("not_numeric", "malformed PCD data"),
+        ("integer_xyz", "expected one float"),
+        ("lzma", "unsupported PCD DATA"),
+    ],
+)
+def test_ascii_pcd_that_lies_about_its_data_is_refused(tmp_path, kind, message):
+    # Open3D fills missing rows with whatever memory holds (a different result on each run) and
+    # reads a non-numeric row or integer x y z as zeros: the reader must not trust it.
+    rows = np.random.default_rng(0).uniform(-0.2, 0.2, size=(100, 3)) + [0, 0, 0.8]
+    path = tmp_path / f"{kind}.pcd"
+    if kind == "fewer_rows":
+        _ascii_pcd(path, rows[:50], points=100)
+    elif kind == "more_rows":
+        _ascii_pcd(path, rows, points=60)
+    elif kind == "header_only":
+        _ascii_pcd(path, [], points=1000)
+    elif kind == "not_numeric":
+        _ascii_pcd(path, [list(r) for r in rows[:10]] + [["abc", "def", "ghi"]] + [list(r) for r in rows[11:]])
+    elif kind == "integer_xyz":
+        _ascii_pcd(path, rows, types="U U U")
+    else:
+        _ascii_pcd(path, rows, data="binary_lzma")
+    assert_one_line_error(run(["detect", path]), message)
+
+
+def test_ascii_pcd_and_ply_are_read_like_open3d(tmp_path, rng):
+    import open3d as o3d
+
+    from geograspevo.io import load_scene
+
+    pts = rng.uniform(-0.2, 0.2, size=(500, 3)) + [0, 0, 0.8]
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    pc.colors = o3d.utility.Vector3dVector(rng.uniform(size=(500, 3)))
+    for suffix in ("pcd", "ply"):
+        path = tmp_path / f"c.{suffix}"
+        o3d.io.write_point_cloud(str(path), pc, write_ascii=True)
+        ref = o3d.t.io.read_point_cloud(str(path))
+        scene = load_scene(path)
+        assert np.array_equal(scene.points, ref.point["positions"].numpy().astype(np.float64))
+        colours = ref.point["colors"].numpy()
+        if colours.dtype != np.uint8:
+            colours = np.clip(colours.astype(np.float64) * 255.0, 0, 255).astype(np.uint8)
+        assert np.array_equal(scene.colors, colours)
+
+
+def test_ascii_ply_with_inf_and_malformed_headers(tmp_path):
+    head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    (tmp_path / "inf.ply").write_text(head + "0 0 0.8\ninf 0 0.8\n0.01 0 0.8\n")
+    from geograspevo.io import load_scene
+
+    scene = load_scene(tmp_path / "inf.ply")  # the inf row is an invalid point, dropped; not zeros
+    assert scene.points.shape == (2, 3) and np.all(scene.points[:, 2] > 0.7)
+    cases = {
+        "bare_property.ply": (head.replace("property float z\n", "property\n"), "bad PLY property line"),
+        "negative.ply": (head.replace("vertex 3", "vertex -5"), "negative count"),
+        "no_xyz.ply": (head.replace("float x", "float a").replace("float y", "float b"), "no vertex element with x y z"),
+    }
+    for name, (text, message) in cases.items():
+        (tmp_path / name).write_text(text + "0 0 0.8\n" * 3)
+        assert_one_line_error(run(["detect", tmp_path / name]), message)
+
+
+def test_fifo_truncated_png_and_depth_units(tmp_path):
+    fifo = tmp_path / "stream.pcd"
+    os.mkfifo(fifo)
+    assert_one_line_error(run(["detect", fifo]), "not a regular file")  # not a hang
+    assert_one_line_error(run(["detect", SAMPLES / "table_mug", "-g", fifo]), "not a regular file")
+    sample = SAMPLES / "synthetic_tabletop"
+    raw = (sample / "color.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(raw[: len(raw) // 2])
+    args = ["detect", sample / "depth.png", "--intrinsics", sample / "intrinsics.json"]
+    assert_one_line_error(run(args + ["--color", tmp_path / "cut.png"]), "truncated PNG")
+    assert_one_line_error(run(args + ["--depth-unit", "1e-6"]), "implausibly close")
+    assert_one_line_error(run(args + ["--depth-unit", "0"]), "--depth-unit")
+    intr = json.loads((sample / "intrinsics.json").read_text())
+    (tmp_path / "inf.json").write_text(json.dumps(intr).replace(f'"width": {intr["width"]}', '"width": 1e400'))
+    assert_one_line_error(run(["detect", sample / "depth.png", "--intrinsics", tmp_path / "inf.json"]), "whole number of pixels")
+
+
+def test_option_and_usage_errors_are_one_line(tmp_path, cloud_file):
+    for args, message in [
+        (["--box", "-inf,inf,-1,1,0,1"], "finite"),
+        (["--weights", "antipodality=inf"], "finite"),
+        (["--seed", "-1"], "--seed"),
+        (["--no-such-option"], "No such option"),
+        (["-g", ""], "empty gripper name"),
+    ]:
+        out = tmp_path / "out.json"
+        assert_one_line_error(run(["detect", cloud_file, "-o", out, *args]), message)
+        assert not out.exists()
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert_one_line_error(run(["detect", cloud_file, "--viz-stages", afile]), "not a folder")
+    big = dict(yaml.safe_load((SAMPLES.parent / "grippers" / "paper-3f.yaml").read_text()), tip_size_mm=10**400)
+    (tmp_path / "big.yaml").write_text(yaml.safe_dump(big))
+    assert_one_line_error(run(["grippers", "validate", tmp_path / "big.yaml"]), "tip_size_mm")
+    for broken in ({"objects": 5, "input": {"path": str(cloud_file)}}, {"objects": [{"id": 0}], "input": {"path": str(cloud_file)}}, {"objects": [], "input": {}}):
+        (tmp_path / "r.json").write_text(json.dumps(broken))
+        result = run(["show", tmp_path / "r.json", "-o", tmp_path / "r.png"])
+        assert result.exit_code == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_api_arguments_raise_our_errors(cloud_file):
+    import geograspevo as gge
+
+    pts = np.load(cloud_file)
+    for call in (
+        lambda: gge.detect(pts, "paper-3f", seed=-1),
+        lambda: gge.detect(pts, "paper-3f", seed=1.5),
+        lambda: gge.detect(pts, "paper-3f", params={"top_k": 1}),
+        lambda: gge.FilterParams(x_min="a"),
+        lambda: gge.RankingWeights(antipodality=float("inf")),
+        lambda: gge.ObjectParams(slice_width=-1.0),
+        lambda: gge.load_intrinsics({"K": [1, 2]}),
+        lambda: gge.load_intrinsics(None),
+        lambda: gge.load_scene(SAMPLES / "synthetic_tabletop" / "depth.png", intrinsics=5),
+    ):
+        with pytest.raises(GeoGraspError):
+            call()
+
+
+@pytest.mark.parametrize("table_z", [0.0, 0.3, 0.75])
+def test_world_frame_cloud_with_z_up_keeps_its_objects(table_z):
+    # The same tabletop in a z-up world frame whose origin lies on or below the table: the
+    # normal "towards the origin" points down, and nothing stands on that side. The plane is
+    # turned towards the objects, with a warning, and they get their grasps.
+    cam, labels = tabletop_scene(np.random.default_rng(3), objects=("box", "cylinder"))
+    elev = np.radians(50.0)
+    cam_pos = np.array([0.0, -0.8 * np.cos(elev), 0.8 * np.sin(elev)])
+    forward = -cam_pos / np.linalg.norm(cam_pos)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    world2cam = np.stack([right, np.cross(forward, right), forward])
+    world = cam @ world2cam + cam_pos + [0.0, 0.0, table_z]
+    result = detect(world, "robotiq-2f-85", seed=0)
+    assert result.plane is not None and result.plane["coefficients"][2] > 0.99  # up
+    assert any("origin is not the camera" in w for w in result.warnings)
+    assert len(result.objects) == 2 and all(o.status == "ok" for o in result.objects)
