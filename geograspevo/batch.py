@@ -1123,7 +1123,7 @@ def _raise_keyboard_interrupt(signum, frame):  # pragma: no cover - exercised by
     help="File-name pattern for folder scans, e.g. '*.pcd' (repeatable; default: cloud files and RGB-D scene folders).",
 )
 @click.option("-g", "--gripper", default="paper-3f", show_default=True, help="Shipped gripper name or a YAML file.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the RANSAC plane fit.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the RANSAC plane fit.")
 @click.option("-k", "--top-k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option(
     "-j",

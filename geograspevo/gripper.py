@@ -137,6 +137,8 @@ def load_gripper(name_or_path: str | Path | dict | GripperSpec) -> GripperSpec:
         raise ConfigError(f"cannot read: {err}", source=str(path)) from None
     try:
         data = yaml.safe_load(raw)
+    except ValueError as err:  # e.g. an integer of more than 4300 digits
+        raise ConfigError(f"not valid YAML: {str(err).splitlines()[0][:80]}", source=str(path)) from None
     except yaml.YAMLError as err:
         where = getattr(err, "problem_mark", None)
         line = f" at line {where.line + 1}" if where is not None else ""
@@ -150,7 +152,10 @@ def _number(value: Any, key: str, source: str, positive: bool = False) -> float:
     except OverflowError:  # an integer too large for a float
         number = math.inf
     if not math.isfinite(number):
-        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+        if isinstance(value, numbers.Integral) and not isinstance(value, bool) and int(value).bit_length() > 64:
+            shown = f"an integer of {int(value).bit_length()} bits"  # repr() refuses over 4300 digits
+        else:
+            shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
         raise ConfigError(f"{key}: expected a finite number, got {shown}", source=source)
     if positive and number <= 0:
         raise ConfigError(f"{key}: expected a positive number, got {value!r}", source=source)

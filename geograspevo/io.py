@@ -5,8 +5,10 @@ Everything is returned in the camera optical frame (x right, y down, z forward),
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
+import re
 import stat
 import struct
 import warnings
@@ -199,17 +201,24 @@ def _pcd_layout(header: dict[str, list[str]], source: str) -> tuple[list[str], l
     try:
         sizes = [int(v) for v in header.get("SIZE", ["4"] * n)]
         counts = [int(v) for v in header.get("COUNT", ["1"] * n)]
-        width = int(header.get("WIDTH", ["0"])[0])
         height = int(header.get("HEIGHT", ["1"])[0])
-        n_declared = int(header.get("POINTS", [str(width * height)])[0])
+        width = int(header["WIDTH"][0]) if "WIDTH" in header else None
+        n_declared = int(header["POINTS"][0]) if "POINTS" in header else None
     except (ValueError, IndexError):
         raise InputError("PCD header has a non-integer SIZE/COUNT/WIDTH/HEIGHT/POINTS", source=source) from None
+    if width is None and n_declared is None:
+        raise InputError("PCD header has neither WIDTH nor POINTS", source=source)
     if not (len(types) == len(sizes) == len(counts) == n):
         raise InputError(f"PCD header lists {n} FIELDS but {len(types)} TYPE, {len(sizes)} SIZE, {len(counts)} COUNT", source=source)
-    if min(sizes + counts) <= 0 or width < 0 or height <= 0 or n_declared < 0:
+    if min(sizes + counts) <= 0 or height <= 0 or min(v for v in (width, n_declared, 0) if v is not None) < 0:
         raise InputError("PCD header has a non-positive SIZE, COUNT, HEIGHT or a negative WIDTH/POINTS", source=source)
+    width = width if width is not None else n_declared // height
+    n_declared = n_declared if n_declared is not None else width * height
     if width * height != n_declared:
         raise InputError(f"PCD header says WIDTH x HEIGHT = {width}x{height} but POINTS {n_declared}", source=source)
+    for name, kind, size in zip(fields, types, sizes):
+        if kind not in ("F", "U", "I") or size not in ((4, 8) if kind == "F" else (1, 2, 4, 8)):
+            raise InputError(f"PCD field {name} has TYPE {kind} SIZE {size}: not a PCD type", source=source)
     mode = header["DATA"][0].lower() if header["DATA"] else ""
     if mode not in _PCD_DATA:
         raise InputError(f"unsupported PCD DATA {mode!r} (expected ascii, binary or binary_compressed)", source=source)
@@ -234,10 +243,15 @@ def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_dec
         except ValueError as err:
             raise InputError(f"malformed PCD data: {str(err).splitlines()[0]}", source=source) from None
     n_cols = sum(counts)
-    if data.shape[0] != n_declared:
+    if data.shape[0] < n_declared:
         raise InputError(f"PCD header says {n_declared} points, the data has {data.shape[0]} rows", source=source)
-    if n_declared and data.shape[1] != n_cols:
+    if data.shape[0] > n_declared:  # PCL and Open3D stop at POINTS
+        log.warning("%s: the data has %d rows, the header's POINTS %d: the rest is ignored", source, data.shape[0], n_declared)
+        data = data[:n_declared]
+    if n_declared and data.shape[1] < n_cols:
         raise InputError(f"PCD rows have {data.shape[1]} values, the header's fields {n_cols}", source=source)
+    if n_declared and data.shape[1] > n_cols:  # Open3D reads the first ones
+        log.warning("%s: rows have %d values, the header's fields %d: the rest is ignored", source, data.shape[1], n_cols)
     start = np.cumsum([0] + counts[:-1])
     column = {name: int(c) for name, c in zip(fields, start)}
 
@@ -262,6 +276,12 @@ def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_dec
     return points, colors, labels
 
 
+def _o3d_message(err: Exception) -> str:
+    """An Open3D error's message without its colour codes and C++ source location."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return re.sub(r"^\[Open3D Error\]\s*(\([^)]*\)\s*)?", "", text).strip()[:200]
+
+
 def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, tuple[int, int] | None]:
     header, offset = _pcd_header(path)
     if "FIELDS" not in header or "DATA" not in header:
@@ -277,9 +297,12 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | N
         if mode == "binary":
             need = n_declared * sum(sz * c for sz, c in zip(sizes, counts))
             have = path.stat().st_size - offset
-            if have != need:
-                raise InputError(f"PCD header says {n_declared} points ({need} bytes), the file holds {have} data bytes", source=str(path))
-        cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+            if have < need:
+                raise InputError(f"truncated PCD: header says {n_declared} points ({need} bytes), the file holds {have} data bytes", source=str(path))
+        try:
+            cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+        except RuntimeError as err:
+            raise InputError(f"unreadable PCD: {_o3d_message(err)}", source=str(path)) from None
         attrs = set(cloud.point)
         if "positions" not in attrs:
             raise InputError("unreadable or truncated PCD (no points decoded)", source=str(path))
@@ -379,10 +402,12 @@ def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.nda
     names = [name for _, name in props]
     with open(path, "rb") as fh:
         fh.seek(data_start)
+        rows = (line for line in fh if line.strip())  # one element per non-blank line
+        rows = itertools.islice(rows, skip, skip + n_vertex)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                data = np.loadtxt(fh, dtype=np.float64, ndmin=2, skiprows=skip, max_rows=n_vertex)
+                data = np.loadtxt(rows, dtype=np.float64, ndmin=2)
         except ValueError as err:
             raise InputError(f"malformed PLY vertex data: {str(err).splitlines()[0]}", source=str(path)) from None
     if data.shape[0] != n_vertex or (n_vertex and data.shape[1] != len(props)):
@@ -399,8 +424,11 @@ def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.nda
     colors = None
     if {"red", "green", "blue"} <= set(names):
         rgb = np.stack([data[:, names.index(c)] for c in ("red", "green", "blue")], axis=1)
-        if props[names.index("red")][0] in ("float", "float32", "double", "float64"):
+        kind = props[names.index("red")][0]
+        if kind in ("float", "float32", "double", "float64"):
             rgb = rgb * 255.0
+        elif kind in ("ushort", "uint16"):
+            rgb = rgb / 257.0
         colors = np.clip(np.nan_to_num(rgb), 0, 255).astype(np.uint8)
     return points, colors
 
@@ -411,7 +439,10 @@ def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         parsed = _read_ply_ascii(path, elements, data_start)
         if parsed is not None:
             return parsed
-    cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    try:
+        cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    except RuntimeError as err:
+        raise InputError(f"unreadable PLY: {_o3d_message(err)}", source=str(path)) from None
     if "positions" not in set(cloud.point):
         raise InputError("unreadable or truncated PLY (no vertices decoded)", source=str(path))
     points = cloud.point["positions"].numpy().astype(np.float64)
@@ -536,7 +567,7 @@ def read_image(path: str | Path) -> np.ndarray:
         raise InputError("not a PNG file", source=str(path))
     if suffix == ".png":
         with open(path, "rb") as fh:
-            fh.seek(max(0, path.stat().st_size - 12))
+            fh.seek(max(0, path.stat().st_size - 65536))
             if b"IEND" not in fh.read():  # Open3D decodes a truncated PNG's first rows silently
                 raise InputError("truncated PNG (no IEND chunk at its end)", source=str(path))
     image = o3d().io.read_image(str(path))

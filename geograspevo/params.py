@@ -30,6 +30,25 @@ def _finite_number(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
+_KINDS = {
+    "float": (lambda v: isinstance(v, numbers.Real) and not isinstance(v, bool), "a number"),
+    "float | None": (lambda v: v is None or (isinstance(v, numbers.Real) and not isinstance(v, bool)), "a number or None"),
+    "int": (lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool), "a whole number"),
+    "bool": (lambda v: isinstance(v, bool), "true or false"),
+    "str": (lambda v: isinstance(v, str), "a string"),
+}
+
+
+def _check_kinds(params, prefix: str) -> None:
+    """Each field of a parameter dataclass holds a value of its annotated kind (before any
+    comparison could raise a TypeError on, say, a string)."""
+    for f in dataclasses.fields(params):
+        check = _KINDS.get(f.type if isinstance(f.type, str) else getattr(f.type, "__name__", ""))
+        value = getattr(params, f.name)
+        if check is not None and not check[0](value):
+            raise ConfigError(f"{prefix}{f.name}: expected {check[1]}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class FilterParams:
     """Band-pass (pass-through) box in the camera frame, metres (paper: 1 m x 1 m x 1.5 m)."""
@@ -42,6 +61,7 @@ class FilterParams:
     z_max: float = 1.5
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "band-pass ")
         for axis in "xyz":
             lo, hi = getattr(self, f"{axis}_min"), getattr(self, f"{axis}_max")
             for name, value in ((f"{axis}_min", lo), (f"{axis}_max", hi)):
@@ -73,6 +93,7 @@ class PlaneParams:
     support_min_height: float = 0.05  # ...at least this far above the dominant plane, m
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "plane.")
         if not 0.0 < self.confidence <= 1.0:
             raise ConfigError(f"plane.confidence: expected a number in (0, 1], got {self.confidence!r}")
         for name in ("distance_threshold", "min_height", "max_height", "min_area", "support_area"):
@@ -113,6 +134,7 @@ class ClusterParams:
     sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "cluster.")
         for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "sliver_height", "max_extent"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
@@ -148,6 +170,7 @@ class ObjectParams:
     rim_drop_m: float = 0.0045  # contacts on an upward-facing rim move down this much (within the 5 mm contract)  # thumb-finger lines across the object rise or fall at most this from the table plane
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "object.")
         for name in ("slice_width", "normal_radius_factor", "normal_radius_min", "outline_depth_m", "symmetry_band_m", "shadow_tolerance_m"):
             if not _finite_number(getattr(self, name)) or getattr(self, name) <= 0:
                 raise ConfigError(f"object.{name}: expected a positive number, got {getattr(self, name)!r}")
@@ -178,6 +201,7 @@ class RankingWeights:
     linearity: float = 0.2
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "weights.")
         for name in TERM_NAMES:
             value = getattr(self, name)
             if not _finite_number(value) or not value >= 0:
@@ -209,6 +233,7 @@ class DetectParams:
     friction: float | None = None  # None: the gripper's friction coefficient
 
     def __post_init__(self) -> None:
+        _check_kinds(self, "")
         for name, cls in (("filter", FilterParams), ("plane", PlaneParams), ("cluster", ClusterParams), ("object", ObjectParams)):
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name}: expected {cls.__name__}, got {type(getattr(self, name)).__name__}")
@@ -220,7 +245,7 @@ class DetectParams:
             raise ConfigError(f"pose_convention must be 'z-approach' or 'x-approach', got {self.pose_convention!r}")
         if self.contact_model not in ("soft", "point"):
             raise ConfigError(f"contact_model must be 'soft' or 'point', got {self.contact_model!r}")
-        if not (isinstance(self.top_k, int) and self.top_k >= 1):
+        if not self.top_k >= 1:
             raise ConfigError(f"top_k must be a positive integer, got {self.top_k!r}")
         if self.friction is not None and not (0 < self.friction <= 5):
             raise ConfigError(f"friction must be in (0, 5], got {self.friction!r}")

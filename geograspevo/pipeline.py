@@ -417,6 +417,22 @@ def grasp_object(
     return ObjectResult(status="ok", reason="", grasps=tuple(grasps), rejected=rejected, **common)
 
 
+_SEEN_THROUGH_INSET_M = 0.02  # a line of sight must cross the table this far inside its outline
+
+
+def _seen_through(plane: Plane, points: np.ndarray) -> np.ndarray:
+    """(M,) whether the line of sight from the origin to each (M, 3) point on the plane's far
+    side crosses the plane inside the table (its inliers' hull shrunk by 2 cm): a camera at the
+    origin could not have seen the point through the table."""
+    n, d = plane.normal, float(plane.coefficients[3])
+    denom = points @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -d / denom  # the crossing is t * point, between the origin and the point for t in (0, 1)
+    crossing = points * t[:, None]
+    between = np.isfinite(t) & (t > 0) & (t < 1)
+    return between & plane.footprint_inside(np.where(between[:, None], crossing, 0.0), -_SEEN_THROUGH_INSET_M)
+
+
 def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer) -> tuple[np.ndarray, list, int]:
     """The points standing on the plane (indices into ``kept``) and their clusters."""
     with timer("plane"):
@@ -536,14 +552,16 @@ def detect(
             )
             plane = support
             cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
-    if plane is not None and not any(c.status == "ok" for c in clusters):
-        # Nothing stands on the origin's side of the plane: if something stands on the other,
-        # the origin is no viewpoint (a world or robot frame with z up, its origin below the
-        # table) and the table's top faces away from it.
+    if plane is not None and scene.kind != "rgbd" and not any(c.status == "ok" for c in clusters):
+        # Nothing stands on the origin's side of the plane: if something stands on the other
+        # and the origin could not see it (every line of sight crosses the table), the origin
+        # is no viewpoint (a world or robot frame with z up, its origin below the table) and
+        # the table's top faces away from it. A depth image's origin is its camera.
         flat_params = dataclasses.replace(cluster_params, split=False)  # the split needs a camera
         flipped = plane.flipped()
         f_idx, f_clusters, f_small = _above(kept, flipped, params, flat_params, timer)
-        if any(c.status == "ok" for c in f_clusters):
+        f_ok = [c for c in f_clusters if c.status == "ok"]
+        if f_ok and _seen_through(plane, np.array([kept[f_idx[c.indices]].mean(axis=0) for c in f_ok])).all():
             warnings.append(
                 "nothing stands on the plane's side towards the origin, objects stand on the other: "
                 "the origin is not the camera (a world frame?), so the plane's normal points away from it"

@@ -335,7 +335,6 @@ def _ascii_pcd(path, rows, fields="x y z", types="F F F", count=None, points=Non
     "kind, message",
     [
         ("fewer_rows", "the data has 50 rows"),
-        ("more_rows", "the data has 100 rows"),
         ("header_only", "the data has 0 rows"),
         ("not_numeric", "malformed PCD data"),
         ("integer_xyz", "expected one float"),
@@ -349,8 +348,6 @@ def test_ascii_pcd_that_lies_about_its_data_is_refused(tmp_path, kind, message):
     path = tmp_path / f"{kind}.pcd"
     if kind == "fewer_rows":
         _ascii_pcd(path, rows[:50], points=100)
-    elif kind == "more_rows":
-        _ascii_pcd(path, rows, points=60)
     elif kind == "header_only":
         _ascii_pcd(path, [], points=1000)
     elif kind == "not_numeric":
@@ -475,3 +472,66 @@ def test_world_frame_cloud_with_z_up_keeps_its_objects(table_z):
     assert result.plane is not None and result.plane["coefficients"][2] > 0.99  # up
     assert any("origin is not the camera" in w for w in result.warnings)
     assert len(result.objects) == 2 and all(o.status == "ok" for o in result.objects)
+
+
+def test_a_camera_frame_table_with_a_leg_below_is_not_flipped():
+    # An empty table seen from above with one leg under its front edge: the leg stands on the
+    # far side of the plane, but the camera sees it past the edge, not through the table, so
+    # the origin is the camera and nothing is an object.
+    rng = np.random.default_rng(0)
+
+    def grid(a0, a1, b0, b1, step=0.003):
+        a, b = np.meshgrid(np.arange(a0, a1, step), np.arange(b0, b1, step))
+        return a.ravel(), b.ravel()
+
+    x, z = grid(-0.4, 0.4, 0.5, 1.2)
+    top = np.c_[x, np.full_like(x, 0.3), z]
+    x, y = grid(0.30, 0.34, 0.30, 0.70, 0.002)
+    front = np.c_[x, y, np.full_like(x, 0.52)]
+    z, y = grid(0.52, 0.56, 0.30, 0.70, 0.002)
+    side = np.c_[np.full_like(z, 0.30), y, z]
+    pts = np.vstack([top, front, side]) + rng.normal(0, 0.0005, (top.shape[0] + front.shape[0] + side.shape[0], 3))
+    result = detect(pts, "paper-3f", seed=0)
+    assert result.plane["coefficients"][3] > 0  # still towards the camera
+    assert result.objects == () or all(o.status != "ok" for o in result.objects)
+    assert not any("origin is not the camera" in w for w in result.warnings)
+
+
+def test_lenient_where_pcl_and_open3d_are(tmp_path):
+    import open3d as o3d
+
+    from geograspevo.io import load_scene
+
+    pts = np.random.default_rng(1).uniform(-0.1, 0.1, size=(50, 3)) + [0, 0, 0.8]
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    binary = tmp_path / "b.pcd"
+    o3d.io.write_point_cloud(str(binary), pc, write_ascii=False, compressed=False)
+    trailing = tmp_path / "trail.pcd"
+    trailing.write_bytes(binary.read_bytes() + b"\n")  # a trailing newline: PCL and Open3D read it
+    assert load_scene(trailing).points.shape == (50, 3)
+    rows = "".join(f"{a} {b} {c}\n" for a, b, c in pts[:2])
+    (tmp_path / "nowidth.pcd").write_text(f"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n{rows}")
+    assert load_scene(tmp_path / "nowidth.pcd").points.shape == (2, 3)
+    more = _ascii_pcd(tmp_path / "more.pcd", pts, points=30)  # PCL and Open3D stop at POINTS
+    assert np.array_equal(load_scene(more).points, pts[:30].astype(np.float32).astype(np.float64))
+    ply = (
+        "ply\nformat ascii 1.0\nelement camera 1\nproperty float a\nproperty float b\nproperty float c\n"
+        "element vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n\n9 9 9\n"
+        "0.1 0.2 0.5\n0.2 0.3 0.6\n"
+    )
+    (tmp_path / "before.ply").write_text(ply)  # a blank line and another element before the vertices
+    ref = o3d.t.io.read_point_cloud(str(tmp_path / "before.ply")).point["positions"].numpy()
+    assert np.array_equal(load_scene(tmp_path / "before.ply").points, ref.astype(np.float64))
+
+
+def test_huge_yaml_integer_and_parameter_kinds(tmp_path):
+    from geograspevo.params import ClusterParams, DetectParams, PlaneParams
+
+    data = yaml.safe_load((SAMPLES.parent / "grippers" / "paper-3f.yaml").read_text())
+    text = yaml.safe_dump(dict(data, tip_size_mm=7)).replace("tip_size_mm: 7", "tip_size_mm: " + "9" * 5000)
+    (tmp_path / "g.yaml").write_text(text)
+    assert_one_line_error(run(["grippers", "validate", tmp_path / "g.yaml"]), "g.yaml")
+    for call in (lambda: PlaneParams(min_height="x"), lambda: ClusterParams(tolerance="x"), lambda: DetectParams(friction="x"), lambda: DetectParams(top_k=True)):
+        with pytest.raises(GeoGraspError):
+            call()
+    assert DetectParams(top_k=np.int64(3)).top_k == 3
