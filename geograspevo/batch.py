@@ -24,6 +24,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Future, wait
@@ -573,9 +574,24 @@ def _skipped_record(
 # --------------------------------------------------------------------------- workers
 
 
-def _init_worker(log_level: int) -> None:
-    """Initializer of a local worker process: ignore Ctrl-C (the parent decides), one thread, import Open3D once."""
+_PARENT_POLL_S = 1.0  # a worker checks this often that the batch process is still there
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Exit this worker process when its parent dies (killed with SIGKILL, or by the OOM
+    killer: it cannot stop its workers then, and they would wait for jobs for ever)."""
+    while True:
+        time.sleep(_PARENT_POLL_S)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _init_worker(log_level: int, parent_pid: int | None = None) -> None:
+    """Initializer of a local worker process: ignore Ctrl-C (the parent decides), one thread,
+    import Open3D once, and exit when the parent process dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent_pid is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent_pid,), name="geograspevo-parent-watch", daemon=True).start()
     # Parallelism comes from the processes. OpenMP (Open3D) and BLAS threads on top of them
     # oversubscribe the cores; on small clouds they also make one detect() 2-4x slower.
     for name in _THREAD_ENV:
@@ -650,7 +666,7 @@ class _LocalBackend:
             max_workers=self.workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(logging.getLogger("geograspevo").getEffectiveLevel(),),
+            initargs=(logging.getLogger("geograspevo").getEffectiveLevel(), os.getpid()),
         )
 
     def capacity(self) -> int:

@@ -365,6 +365,11 @@ def evaluate(ctx, meshes, osd, grippers, scenes, seed, held_out, tune_weights, n
     for folder in (meshes, osd):
         if folder is not None and not folder.exists():
             raise InputError("no such folder", source=str(folder))
+    for existing in (out_dir, *out_dir.parents):  # fail before the work, not after it
+        if existing.exists():
+            if not existing.is_dir():
+                raise InputError("exists and is not a folder", source=str(existing))
+            break
     quiet = ctx.find_root().obj.get("quiet")
     params = ev.EvalParams(n_scenes=scenes, seed=seed, held_out_fraction=held_out, baselines=not no_baselines, lift=lift)
     rows, segmentation, header = [], [], []
@@ -383,6 +388,9 @@ def evaluate(ctx, meshes, osd, grippers, scenes, seed, held_out, tune_weights, n
                       f"last {held_out:.0%} held out; friction {params.friction}.")
     if osd is not None:
         segmentation = ev.evaluate_segmentation(osd, grippers[0], seed)
+        if not segmentation:
+            log.warning("%s: no cloud has per-point labels: no segmentation figures", osd)
+            header.append(f"No cloud in `{osd}` has per-point (OSD) labels: no segmentation figures.")
     report = ev.write_report(rows, out_dir, segmentation, "\n".join(header))
     click.echo(f"wrote {report}", err=True)
 

@@ -432,6 +432,7 @@ def evaluate_scenes(
                     continue
                 base = {
                     "scene": i,
+                    "instance": k,  # the object's label in its scene: one mesh may be drawn twice
                     "split": "train" if i < n_train else "held_out",
                     "gripper": spec.name,
                     "object": placed.name,
@@ -534,10 +535,11 @@ def evaluate_segmentation(folder: str | Path, gripper: str | GripperSpec = "pape
                 "cloud": path.name,
                 "n_objects": len(gt),
                 "n_clusters": len(result.objects),
-                "plane_precision": float(table[inl].mean()) if inl.any() else 0.0,
-                "plane_recall": float(inl[table & inside].mean()) if (table & inside).any() else 0.0,
-                "recall_iou50": float(np.mean(ious >= 0.5)) if ious.size else 0.0,
-                "recall_iou80": float(np.mean(ious >= 0.8)) if ious.size else 0.0,
+                # undefined (NaN, "-" in the report): no plane found, no table label, no object label
+                "plane_precision": float(table[inl].mean()) if inl.any() else float("nan"),
+                "plane_recall": float(inl[table & inside].mean()) if (table & inside).any() else float("nan"),
+                "recall_iou50": float(np.mean(ious >= 0.5)) if ious.size else float("nan"),
+                "recall_iou80": float(np.mean(ious >= 0.8)) if ious.size else float("nan"),
                 "over_segmented": over,
                 "under_segmented": under,
             }
@@ -625,6 +627,12 @@ def _table(summary: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+REPORT_FILES = (
+    "report.md", "grasps.csv", "segmentation.csv", "timing.csv",
+    "epsilon_histogram.png", "success_per_object.png", "runtime_per_object.png",
+)
+
+
 def write_report(
     rows: Sequence[dict[str, Any]],
     out_dir: str | Path,
@@ -636,7 +644,11 @@ def write_report(
     from .output import write_atomic
 
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError("exists and is not a folder", source=str(out))
     out.mkdir(parents=True, exist_ok=True)
+    for name in REPORT_FILES:  # a reused folder must not keep an earlier run's plots or tables
+        (out / name).unlink(missing_ok=True)
     timing_keys = {"ms_per_object", "lift_ms"}
     fields = sorted({k for r in rows for k in r} - timing_keys)
     buf = _io.StringIO()
@@ -646,8 +658,11 @@ def write_report(
         writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items() if k not in timing_keys})
     write_atomic(out / "grasps.csv", buf.getvalue())
     parts = ["# GeoGraspEvo evaluation report", "", header.strip(), ""]
+    if not rows and header.strip().startswith("Meshes:"):
+        parts += [f"No object of any scene showed at least {MIN_VISIBLE_POINTS} points to the camera: nothing was measured.", ""]
+        log.warning("no object of any scene showed at least %d points to the camera: nothing was measured", MIN_VISIBLE_POINTS)
     if rows:
-        seen = {(r["scene"], r["object"]): r.get("in_view", True) for r in rows}
+        seen = {(r["scene"], r.get("instance"), r["object"]): r.get("in_view", True) for r in rows}
         cut = sum(not v for v in seen.values())
         parts += [
             f"Objects: {len(seen)} (with at least {MIN_VISIBLE_POINTS} observed points); {cut} cut by the image border, "
@@ -693,7 +708,7 @@ def write_report(
         parts += ["## Segmentation on OSD-labelled clouds", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
         for s in segmentation:
             parts.append("| " + " | ".join(_fmt(v, False) if isinstance(v, float) else str(v) for v in s.values()) + " |")
-        parts.append("")
+        parts += ["", "\"-\": undefined (no plane found, no table-labelled point, or no labelled object).", ""]
         buf = _io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
         writer.writeheader()

@@ -175,7 +175,7 @@ def _pcd_header(path: Path) -> tuple[dict[str, list[str]], int]:
     header: dict[str, list[str]] = {}
     offset = 0
     with open(path, "rb") as fh:
-        for _ in range(64):
+        for _ in range(10_000):  # a header may carry many comment lines
             line = fh.readline()
             if not line:
                 break
@@ -241,7 +241,7 @@ def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_dec
                 warnings.simplefilter("ignore")  # an empty body: counted below
                 data = np.loadtxt(fh, dtype=np.float64, ndmin=2)
         except ValueError as err:
-            raise InputError(f"malformed PCD data: {str(err).splitlines()[0]}", source=source) from None
+            raise InputError(f"malformed PCD data: {_numpy_message(err)}", source=source) from None
     n_cols = sum(counts)
     if data.shape[0] < n_declared:
         raise InputError(f"PCD header says {n_declared} points, the data has {data.shape[0]} rows", source=source)
@@ -265,7 +265,9 @@ def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_dec
         if name in column and n_declared:
             i = fields.index(name)
             raw = data[:, column[name]]
-            if types[i] == "F":
+            finite = raw[np.isfinite(raw)]
+            pcl_int = finite.size > 0 and bool(np.all((finite == np.round(finite)) & (finite >= 0) & (finite < 2**32))) and finite.max() >= 256
+            if types[i] == "F" and not pcl_int:
                 packed = raw.astype(np.float32).view(np.uint32)
             else:
                 packed = np.where(np.isfinite(raw), raw, 0).astype(np.int64).astype(np.uint32)
@@ -274,6 +276,12 @@ def _read_pcd_ascii(path: Path, offset: int, fields, types, sizes, counts, n_dec
     if "label" in column and n_declared:
         labels = np.nan_to_num(data[:, column["label"]]).astype(np.int64)
     return points, colors, labels
+
+
+def _numpy_message(err: Exception) -> str:
+    """numpy's parse error without its advice to the programmer (``; use `usecols` ...``)."""
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return text.split(";")[0].strip()
 
 
 def _o3d_message(err: Exception) -> str:
@@ -409,7 +417,7 @@ def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.nda
                 warnings.simplefilter("ignore")
                 data = np.loadtxt(rows, dtype=np.float64, ndmin=2)
         except ValueError as err:
-            raise InputError(f"malformed PLY vertex data: {str(err).splitlines()[0]}", source=str(path)) from None
+            raise InputError(f"malformed PLY vertex data: {_numpy_message(err)}", source=str(path)) from None
     if data.shape[0] != n_vertex or (n_vertex and data.shape[1] != len(props)):
         raise InputError(f"PLY vertex rows: expected {n_vertex} of {len(props)} values, got {data.shape[0]} of {data.shape[1]}", source=str(path))
     if n_vertex == 0:
@@ -429,7 +437,7 @@ def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.nda
             rgb = rgb * 255.0
         elif kind in ("ushort", "uint16"):
             rgb = rgb / 257.0
-        colors = np.clip(np.nan_to_num(rgb), 0, 255).astype(np.uint8)
+        colors = np.clip(np.rint(np.nan_to_num(rgb)), 0, 255).astype(np.uint8)
     return points, colors
 
 
@@ -449,7 +457,7 @@ def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     colors = None
     if "colors" in set(cloud.point):
         c = cloud.point["colors"].numpy()
-        colors = c if c.dtype == np.uint8 else np.clip(np.asarray(c, np.float64) * 255.0, 0, 255).astype(np.uint8)
+        colors = c if c.dtype == np.uint8 else np.clip(np.rint(np.asarray(c, np.float64) * 255.0), 0, 255).astype(np.uint8)
     return points, colors
 
 
@@ -469,7 +477,8 @@ def _read_npy(path: Path) -> np.ndarray:
     try:
         data = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as err:
-        raise InputError(f"not a readable .npy array: {err}", source=str(path)) from None
+        problem = "holds Python objects, not numbers" if "pickle" in str(err) else _numpy_message(err)
+        raise InputError(f"not a readable .npy array: {problem}", source=str(path)) from None
     return check_points(data, source=str(path))
 
 
@@ -558,7 +567,8 @@ def read_image(path: str | Path) -> np.ndarray:
         try:
             return np.load(path, allow_pickle=False)
         except (ValueError, OSError, EOFError) as err:
-            raise InputError(f"not a readable .npy array: {err}", source=str(path)) from None
+            problem = "holds Python objects, not numbers" if "pickle" in str(err) else _numpy_message(err)
+            raise InputError(f"not a readable .npy array: {problem}", source=str(path)) from None
     if suffix not in (".png", ".jpg", ".jpeg"):
         raise InputError(f"unsupported image type {suffix!r}", source=str(path), hint="use PNG, TIFF or NPY")
     with open(path, "rb") as fh:

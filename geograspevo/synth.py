@@ -262,7 +262,8 @@ class MeshObject:
     Attributes
     ----------
     name : str
-        The file stem (e.g. ``"ycb_003_cracker_box"``).
+        The file stem (e.g. ``"ycb_003_cracker_box"``), or the file name when two files of the
+        folder share a stem.
     vertices : (V, 3) float64
         Object frame, metres: the file's axes, origin at the centre of mass (the convex
         hull's volume centroid). Read-only.
@@ -314,7 +315,10 @@ def load_meshes(folder: str | Path) -> list[MeshObject]:
     files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
     if not files:
         raise InputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder", source=str(folder))
-    return [load_mesh(path) for path in files]
+    meshes = [load_mesh(path) for path in files]
+    stems = [m.name for m in meshes]
+    # Two files of one name (cup.obj and cup.ply) would merge in every per-object table.
+    return [replace(m, name=path.name) if stems.count(m.name) > 1 else m for m, path in zip(meshes, files)]
 
 
 def load_mesh(path: str | Path) -> MeshObject:
@@ -336,9 +340,36 @@ def load_mesh(path: str | Path) -> MeshObject:
         mesh = lib.io.read_triangle_mesh(str(path), enable_post_processing=False)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     triangles = np.asarray(mesh.triangles, dtype=np.int64)
+    if path.suffix.lower() == ".obj" and triangles.shape[0] == 0:  # Open3D skips polygons: fan them
+        vertices, triangles = _obj_polygons(path)
     if vertices.shape[0] == 0 or triangles.shape[0] == 0:
         raise InputError("unreadable mesh or no triangles in it", source=str(path))
     return mesh_object(vertices, triangles, name=path.stem, source=str(path))
+
+
+def _obj_polygons(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices and faces of an OBJ file whose faces are polygons (quads, ...), each face
+    split into a fan of triangles; ``(0, 3)`` arrays when it has none or is malformed."""
+    vertices, triangles = [], []
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                words = line.split()
+                if not words:
+                    continue
+                if words[0] == "v" and len(words) >= 4:
+                    vertices.append([float(w) for w in words[1:4]])
+                elif words[0] == "f" and len(words) >= 4:
+                    ids = [int(w.split("/")[0]) for w in words[1:]]
+                    ids = [i - 1 if i > 0 else len(vertices) + i for i in ids]  # 1-based, or relative
+                    triangles.extend([ids[0], ids[j], ids[j + 1]] for j in range(1, len(ids) - 1))
+    except ValueError:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if t.size and (t.min() < 0 or t.max() >= v.shape[0]):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    return v, t
 
 
 def mesh_object(vertices: np.ndarray, triangles: np.ndarray, name: str = "mesh", source: str = "<array>") -> MeshObject:

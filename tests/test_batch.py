@@ -450,3 +450,30 @@ def test_an_unreachable_scheduler_is_a_one_line_error(inputs, tmp_path, monkeypa
         main, ["batch", str(inputs), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
     )
     assert result.exit_code == 2 and "cannot connect to the Dask scheduler tcp://127.0.0.1:9" in result.output
+
+
+def test_workers_exit_when_the_batch_process_is_killed_alone(many_inputs, tmp_path):
+    # SIGKILL (or the OOM killer) on the main process only: it cannot stop its workers, which
+    # must notice that their parent is gone instead of waiting for jobs for ever.
+    out = tmp_path / "out"
+    proc = _start_batch(many_inputs, out)
+    try:
+        _wait_for_lines(out / "index.jsonl", 2, proc)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(proc.pid, 0)  # any process left in the run's process group?
+            except ProcessLookupError:
+                break
+            time.sleep(0.2)
+        else:
+            raise AssertionError("worker processes outlived the killed batch process by 20 s")
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.stdout.close()
+        proc.stderr.close()

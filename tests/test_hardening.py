@@ -535,3 +535,57 @@ def test_huge_yaml_integer_and_parameter_kinds(tmp_path):
         with pytest.raises(GeoGraspError):
             call()
     assert DetectParams(top_k=np.int64(3)).top_k == 3
+
+
+def test_pcl_ascii_rgb_long_headers_and_rounded_ply_colours(tmp_path):
+    from geograspevo.io import load_scene
+
+    rows = "0.1 0.2 0.8 6765816\n0.2 0.3 0.8 16711680\n"  # PCL writes an F rgb field as its uint32 in text
+    text = "FIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n"
+    (tmp_path / "pcl.pcd").write_text("# written by PCL\n" * 70 + text + rows)  # and a 70-line comment
+    scene = load_scene(tmp_path / "pcl.pcd")
+    assert scene.colors.tolist() == [[103, 60, 248], [255, 0, 0]]
+    ply = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n" \
+          "property float red\nproperty float green\nproperty float blue\nend_header\n0 0 0.8 0.403922 0 1\n"
+    (tmp_path / "f.ply").write_text(ply)
+    assert load_scene(tmp_path / "f.ply").colors.tolist() == [[103, 0, 255]]
+
+
+def _quad_box(path, size=0.06):
+    corners = [(x, y, z) for x in (0, size) for y in (0, size) for z in (0, size)]
+    faces = ["1 2 4 3", "5 7 8 6", "1 5 6 2", "3 4 8 7", "1 3 7 5", "2 6 8 4"]
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join(f"f {f}\n" for f in faces))
+
+
+def test_evaluate_folders_quads_names_and_stale_files(tmp_path):
+    from geograspevo.synth import load_meshes
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    _quad_box(meshes / "box.obj")  # quads: Open3D skips them, the loader fans them
+    (meshes / "box.stl").write_bytes(b"")  # same stem, unreadable: the one-line error names it
+    assert_one_line_error(run(["evaluate", "--meshes", meshes, "-n", "1", "-o", tmp_path / "o"]), "box.stl")
+    (meshes / "box.stl").unlink()
+    _quad_box(meshes / "box.ply.obj", size=0.05)
+    loaded = load_meshes(meshes)
+    assert [m.triangles.shape[0] for m in loaded] == [12, 12]
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert_one_line_error(run(["evaluate", "--meshes", meshes, "-n", "1", "-o", afile]), "not a folder")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "segmentation.csv").write_text("stale")
+    result = run(["-q", "evaluate", "--meshes", meshes, "-g", "robotiq-2f-85", "-n", "2", "--no-baselines", "-o", out])
+    assert result.exit_code == 0, result.output
+    assert not (out / "segmentation.csv").exists()  # an earlier run's table does not survive
+    assert "instance" in (out / "grasps.csv").read_text().splitlines()[0]
+
+
+def test_duplicate_mesh_stems_stay_apart(tmp_path):
+    from geograspevo.synth import load_meshes
+
+    _quad_box(tmp_path / "cup.obj")
+    import open3d as o3d
+
+    o3d.io.write_triangle_mesh(str(tmp_path / "cup.ply"), o3d.geometry.TriangleMesh.create_cylinder(0.03, 0.08))
+    assert sorted(m.name for m in load_meshes(tmp_path)) == ["cup.obj", "cup.ply"]
