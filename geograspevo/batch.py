@@ -319,6 +319,8 @@ def read_manifest(path: str | os.PathLike) -> tuple[BatchJob, ...]:
         Unreadable file, unknown column, a row without a path or with two, a bad ``depth_unit_m``.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError("is a folder, expected a CSV or JSONL manifest (give a folder as INPUTS)", source=str(path))
     if not path.is_file():
         raise ConfigError("no such file", source=str(path))
     base = path.parent
@@ -1184,7 +1186,11 @@ def batch_command(
     previous = signal.getsignal(signal.SIGTERM) if main_thread else None
     previous_int = None
     try:
-        jobs = find_jobs(inputs, pattern, exclude=[outdir]) + tuple(j for m in manifest for j in read_manifest(m))
+        listed = [(m, read_manifest(m)) for m in manifest]
+        for m, rows in listed:
+            if not rows:
+                raise ConfigError("the manifest lists no inputs (a header alone, or only blank rows)", source=str(m))
+        jobs = find_jobs(inputs, pattern, exclude=[outdir]) + tuple(j for _, rows in listed for j in rows)
         if not jobs:
             raise InputError("no inputs found", hint="check the folder, or give --pattern")
         if main_thread:

@@ -477,3 +477,11 @@ def test_workers_exit_when_the_batch_process_is_killed_alone(many_inputs, tmp_pa
             pass
         proc.stdout.close()
         proc.stderr.close()
+
+
+def test_an_empty_manifest_or_a_folder_as_manifest_is_named(tmp_path):
+    (tmp_path / "m.csv").write_text("path,color\n")
+    result = CliRunner().invoke(main, ["batch", "-m", str(tmp_path / "m.csv"), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "m.csv: the manifest lists no inputs" in result.stderr
+    result = CliRunner().invoke(main, ["batch", "-m", str(tmp_path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "is a folder" in result.stderr
