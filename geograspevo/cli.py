@@ -278,7 +278,7 @@ def grippers_show(name):
 
     from .gripper import load_gripper
 
-    click.echo(yaml.safe_dump(load_gripper(name).to_dict(), sort_keys=False), nl=False)
+    click.echo(yaml.safe_dump(load_gripper(name).to_dict(), sort_keys=False, allow_unicode=True), nl=False)
 
 
 @grippers.command("validate")
@@ -324,10 +324,20 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
     if not isinstance(data["objects"], list) or not isinstance(data["input"], dict) or not (input_path or data["input"].get("path")):
         raise InputError("not a GeoGraspEvo result (objects must be a list, input must name its path)", source=str(result_json))
     source = input_path or Path(data["input"]["path"])
-    if data["input"].get("kind") == "rgbd" and intrinsics is None:
+    if input_path is None and not source.is_absolute() and not source.exists() and (result_json.parent / source).exists():
+        source = result_json.parent / source  # a relative input, written from the JSON's folder
+    if data["input"].get("kind") == "rgbd":  # the JSON names the depth image only: look beside it
         folder = Path(source).parent
-        found = sorted(folder.glob("*intrinsics*.json"))
-        intrinsics = found[0] if found else None
+        if intrinsics is None:
+            found = sorted(folder.glob("*intrinsics*.json")) + sorted(folder.glob("*camera*.json")) + sorted(folder.glob("*camera_info*.yaml"))
+            intrinsics = found[0] if found else None
+        if color is None:
+            stem = Path(source).name.replace("depth", "color")
+            same = folder / stem if stem != Path(source).name else None
+            found = ([same] if same is not None and same.is_file() else []) + sorted(folder.glob("*colo*.png")) + sorted(folder.glob("*rgb*.png"))
+            color = found[0] if found else None
+    if data["input"].get("kind") == "rgbd" and intrinsics is None:
+        raise InputError("the result is of a depth image: pass --intrinsics (none found beside it)", source=str(source))
     scene = load_scene(source, color=color, intrinsics=intrinsics)
     from . import viz as viz_module
 

@@ -334,8 +334,9 @@ def grasp_object(
                 if ts is None:
                     pass_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
                     continue
+                seen = {(item[2], item[3]) for item in found}  # a wider pass repeats the band's thumbs
                 for g in range(ts.thumb.size):
-                    if ts.score[g] <= ceiling:
+                    if ts.score[g] <= ceiling and (side_index, int(ts.thumb[g])) not in seen:
                         found.append((tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
             if not any(t is not None for t in frame_scores):  # the debug view shows the first pass with tuples
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
@@ -392,8 +393,8 @@ def grasp_object(
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
             observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
             candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
-    if params.sort_by == "epsilon":
-        candidates.sort(key=lambda c: (-c[10].epsilon, c[0], c[1], c[2]))
+    if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
+        candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))
     grasps = []
     for rank, (neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, free, quality, observed) in enumerate(candidates[: params.top_k]):
         fingers_mean = pos[1:].mean(axis=0)

@@ -589,3 +589,33 @@ def test_duplicate_mesh_stems_stay_apart(tmp_path):
 
     o3d.io.write_triangle_mesh(str(tmp_path / "cup.ply"), o3d.geometry.TriangleMesh.create_cylinder(0.03, 0.08))
     assert sorted(m.name for m in load_meshes(tmp_path)) == ["cup.obj", "cup.ply"]
+
+
+def test_grasps_have_distinct_thumbs_and_epsilon_order_ignores_round_off(shared_data):
+    # UOC frame 000004, allegro: the wider thumb pass repeated a band thumb with another finger
+    # tuple, so two of an object's grasps shared their thumb (docs/output.md: distinct thumbs).
+    folder = shared_data / "rgbd" / "uoc_demo"
+    from geograspevo import load_scene
+
+    scene = load_scene(folder / "000004-depth.png", color=folder / "000004-color.png", intrinsics=folder / "intrinsics.json")
+    for sort_by in ("score", "epsilon"):
+        result = detect(scene, "allegro", seed=0, params=__import__("geograspevo").DetectParams(top_k=20, sort_by=sort_by))
+        for obj in result.objects:
+            thumbs = [tuple(np.round(g.contacts[0].position, 9)) for g in obj.grasps]
+            assert len(thumbs) == len(set(thumbs)), obj.id
+            if sort_by == "epsilon":
+                keys = [(-round(g.quality.epsilon, 6), -g.score) for g in obj.grasps]
+                assert keys == sorted(keys)
+
+
+def test_show_finds_a_relative_input_its_intrinsics_and_colour(tmp_path, monkeypatch):
+    import shutil
+
+    for name in ("depth.png", "color.png", "intrinsics.json"):
+        shutil.copy(SAMPLES / "synthetic_tabletop" / name, tmp_path / name)
+    monkeypatch.chdir(tmp_path)
+    assert run(["-q", "detect", "depth.png", "--intrinsics", "intrinsics.json", "--color", "color.png", "-o", "r.json"]).exit_code == 0
+    monkeypatch.chdir(tmp_path.parent)  # elsewhere: the input path is relative to the JSON's folder
+    result = run(["show", tmp_path / "r.json", "-o", tmp_path / "again.png"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "again.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
