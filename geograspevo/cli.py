@@ -277,8 +277,12 @@ def grippers_show(name):
     import yaml
 
     from .gripper import load_gripper
+    from .params import RankingWeights
 
-    click.echo(yaml.safe_dump(load_gripper(name).to_dict(), sort_keys=False, allow_unicode=True), nl=False)
+    spec = load_gripper(name)
+    data = spec.to_dict()
+    data.setdefault("weights", RankingWeights().to_dict())  # the defaults a run uses for it
+    click.echo(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), nl=False)
 
 
 @grippers.command("validate")

@@ -708,7 +708,9 @@ def write_report(
         parts += ["## Segmentation on OSD-labelled clouds", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
         for s in segmentation:
             parts.append("| " + " | ".join(_fmt(v, False) if isinstance(v, float) else str(v) for v in s.values()) + " |")
-        parts += ["", "\"-\": undefined (no plane found, no table-labelled point, or no labelled object).", ""]
+        parts.append("")
+        if any(isinstance(v, float) and not np.isfinite(v) for s in segmentation for v in s.values()):
+            parts += ["\"-\": undefined (no plane found, no table-labelled point, or no labelled object).", ""]
         buf = _io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
         writer.writeheader()
