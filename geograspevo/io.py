@@ -596,6 +596,9 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
     width = data.get("width", data.get("image_width", data.get("img_width")))
     height = data.get("height", data.get("image_height", data.get("img_height")))
     unit = data.get("depth_unit_m", data.get("depth_scale_m"))
+    for key in ("fx", "fy", "cx", "cy", "width", "height", "depth_unit_m"):
+        if isinstance(data.get(key), bool):
+            raise ConfigError(f"{key}: expected a number, got {data[key]!r}", source=source)
     if "intrinsic_matrix" in data:  # Open3D PinholeCameraIntrinsic: column-major 3x3
         k = np.asarray(data["intrinsic_matrix"], dtype=np.float64).reshape(3, 3).T
     elif "camera_matrix" in data:  # ROS camera_info YAML (camera_calibration_parsers)
@@ -800,7 +803,7 @@ def load_scene(
         path, color, intrinsics = _resolve_folder(path, color, intrinsics)
     _check_file(path)
     suffix = path.suffix.lower()
-    if suffix in IMAGE_SUFFIXES or (suffix == ".npy" and intrinsics is not None):
+    if suffix in IMAGE_SUFFIXES or (suffix == ".npy" and intrinsics is not None and not _npy_is_cloud(path)):
         if intrinsics is None:
             raise ConfigError(
                 "a depth image needs camera intrinsics", source=str(path), hint="pass --intrinsics camera.json"
@@ -854,6 +857,16 @@ def load_scene(
         kind=kind,
         n_raw=int(n_raw),
     )
+
+
+def _npy_is_cloud(path: Path) -> bool:
+    """Whether an .npy file holds (N, 3) points (a cloud, whatever intrinsics come with it)
+    rather than an (H, W) depth image."""
+    try:
+        shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
+    except (ValueError, OSError, EOFError):
+        return False  # the depth reader reports what is wrong with it
+    return len(shape) == 2 and shape[1] == 3
 
 
 def _resolve_folder(folder: Path, color: Any, intrinsics: Any) -> tuple[Path, Any, Any]:

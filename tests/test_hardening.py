@@ -619,3 +619,14 @@ def test_show_finds_a_relative_input_its_intrinsics_and_colour(tmp_path, monkeyp
     result = run(["show", tmp_path / "r.json", "-o", tmp_path / "again.png"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "again.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_an_npy_cloud_with_intrinsics_is_a_cloud_and_boolean_intrinsics_are_refused(tmp_path, cloud_file):
+    from geograspevo.io import load_scene
+
+    intr = json.loads((SAMPLES / "synthetic_tabletop" / "intrinsics.json").read_text())
+    (tmp_path / "i.json").write_text(json.dumps(intr))
+    scene = load_scene(cloud_file, intrinsics=tmp_path / "i.json")  # (N, 3): not a 3-pixel-wide depth image
+    assert scene.kind == "npy" and scene.intrinsics is not None
+    (tmp_path / "b.json").write_text(json.dumps(dict(intr, fx=True)))
+    assert_one_line_error(run(["detect", SAMPLES / "synthetic_tabletop" / "depth.png", "--intrinsics", tmp_path / "b.json"]), "fx: expected a number")
