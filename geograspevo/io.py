@@ -775,8 +775,8 @@ def load_scene(
     intrinsics : path, dict or Intrinsics, optional
         Required for depth images; see :func:`load_intrinsics`.
     depth_unit_m : float, optional
-        Metres per raw depth unit; overrides the intrinsics file (default 0.001 for integer depth,
-        1.0 for float depth).
+        Metres per raw depth unit; overrides the intrinsics file. Default for integer depth: the
+        intrinsics file's ``depth_unit_m``, else 0.001; float depth is metres (1.0) unless given.
 
     Raises
     ------
@@ -799,7 +799,7 @@ def load_scene(
         _check_scale(pts, "<array>")
         return Scene(points=pts, path="<array>", kind="array", n_raw=int(np.asarray(source).size // 3))
     path = Path(source)
-    if path.is_dir():
+    if _is_dir(path):
         path, color, intrinsics = _resolve_folder(path, color, intrinsics)
     _check_file(path)
     suffix = path.suffix.lower()
@@ -859,6 +859,15 @@ def load_scene(
     )
 
 
+def _is_dir(path: Path) -> bool:
+    """``path.is_dir()``, False where the path cannot even be looked at (a name too long):
+    :func:`_check_file` then says why."""
+    try:
+        return path.is_dir()
+    except OSError:
+        return False
+
+
 def _npy_is_cloud(path: Path) -> bool:
     """Whether an .npy file holds (N, 3) points (a cloud, whatever intrinsics come with it)
     rather than an (H, W) depth image."""
@@ -890,6 +899,10 @@ def _resolve_folder(folder: Path, color: Any, intrinsics: Any) -> tuple[Path, An
 def _load_rgbd(path: Path, color: Any, intr: Intrinsics, depth_unit_m: float | None) -> Scene:
     depth = read_image(path)
     unit = depth_unit_m if depth_unit_m is not None else intr.depth_unit_m
+    if depth_unit_m is None and unit is not None and np.issubdtype(depth.dtype, np.floating):
+        # An intrinsics file's depth unit is its camera's integer unit: float depth is metres.
+        log.info("%s: float depth is in metres; the intrinsics' depth_unit_m %g is for integer depth", path, unit)
+        unit = None
     depth_m = _depth_in_metres(depth, unit, str(path))
     h, w = depth_m.shape
     if (w, h) != (intr.width, intr.height):

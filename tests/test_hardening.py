@@ -630,3 +630,20 @@ def test_an_npy_cloud_with_intrinsics_is_a_cloud_and_boolean_intrinsics_are_refu
     assert scene.kind == "npy" and scene.intrinsics is not None
     (tmp_path / "b.json").write_text(json.dumps(dict(intr, fx=True)))
     assert_one_line_error(run(["detect", SAMPLES / "synthetic_tabletop" / "depth.png", "--intrinsics", tmp_path / "b.json"]), "fx: expected a number")
+
+
+def test_float_depth_is_metres_whatever_the_intrinsics_integer_unit(tmp_path):
+    # A camera's intrinsics file carries its 16-bit depth unit (depth_unit_m: 0.001); the same
+    # file with a float depth image in metres must not scale it to a scene 1 mm across.
+    from geograspevo.io import load_scene, read_image
+
+    sample = SAMPLES / "synthetic_tabletop"
+    intr = json.loads((sample / "intrinsics.json").read_text())
+    (tmp_path / "i.json").write_text(json.dumps(dict(intr, depth_unit_m=0.001)))
+    raw = read_image(sample / "depth.png")
+    reference = load_scene(sample / "depth.png", intrinsics=tmp_path / "i.json")
+    np.save(tmp_path / "depth.npy", (raw.astype(np.float64) * 0.001).astype(np.float32))
+    scene = load_scene(tmp_path / "depth.npy", intrinsics=tmp_path / "i.json")
+    assert np.allclose(np.median(scene.points[:, 2]), np.median(reference.points[:, 2]), atol=1e-6)
+    long_name = tmp_path / ("y" * 300 + ".npy")
+    assert_one_line_error(run(["detect", long_name]), "too long")
