@@ -575,6 +575,13 @@ def read_image(path: str | Path) -> np.ndarray:
         magic = fh.read(8)
     if suffix == ".png" and magic != b"\x89PNG\r\n\x1a\n":
         raise InputError("not a PNG file", source=str(path))
+    if suffix in (".jpg", ".jpeg"):  # libjpeg would print its own complaint before ours
+        if magic[:2] != b"\xff\xd8":
+            raise InputError("not a JPEG file", source=str(path))
+        with open(path, "rb") as fh:
+            fh.seek(max(0, path.stat().st_size - 65536))
+            if b"\xff\xd9" not in fh.read():
+                raise InputError("truncated JPEG (no end-of-image marker)", source=str(path))
     if suffix == ".png":
         with open(path, "rb") as fh:
             fh.seek(max(0, path.stat().st_size - 65536))

@@ -647,3 +647,16 @@ def test_float_depth_is_metres_whatever_the_intrinsics_integer_unit(tmp_path):
     assert np.allclose(np.median(scene.points[:, 2]), np.median(reference.points[:, 2]), atol=1e-6)
     long_name = tmp_path / ("y" * 300 + ".npy")
     assert_one_line_error(run(["detect", long_name]), "too long")
+
+
+def test_a_truncated_jpeg_colour_image_is_one_line(tmp_path):
+    import open3d as o3d
+
+    sample = SAMPLES / "synthetic_tabletop"
+    colour = o3d.io.read_image(str(sample / "color.png"))
+    o3d.io.write_image(str(tmp_path / "c.jpg"), colour)
+    args = ["detect", sample / "depth.png", "--intrinsics", sample / "intrinsics.json", "-o", tmp_path / "o.json"]
+    assert run(args + ["--color", tmp_path / "c.jpg"]).exit_code == 0
+    raw = (tmp_path / "c.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(raw[: len(raw) // 2])
+    assert_one_line_error(run(args + ["--color", tmp_path / "cut.jpg"]), "truncated JPEG")
