@@ -125,6 +125,8 @@ def check_points(points: Any, source: str = "<array>") -> np.ndarray:
     InputError
         Wrong shape or not numeric.
     """
+    if np.iscomplexobj(points):
+        raise InputError("expected real (N, 3) points, got complex numbers", source=source)
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):

@@ -660,3 +660,8 @@ def test_a_truncated_jpeg_colour_image_is_one_line(tmp_path):
     raw = (tmp_path / "c.jpg").read_bytes()
     (tmp_path / "cut.jpg").write_bytes(raw[: len(raw) // 2])
     assert_one_line_error(run(args + ["--color", tmp_path / "cut.jpg"]), "truncated JPEG")
+
+
+def test_complex_points_are_refused(tmp_path):
+    np.save(tmp_path / "c.npy", np.ones((10, 3)) * (0.5 + 1j))
+    assert_one_line_error(run(["detect", tmp_path / "c.npy"]), "complex")
