@@ -480,20 +480,28 @@ def _level_extremes(
         np.flatnonzero((s >= s[e0]) & (s <= s[e0] + depth)),
         np.flatnonzero((s <= s[e1]) & (s >= s[e1] - depth)),
     )
-    lo = max(height[i].min() for i in sides)
-    hi = min(height[i].max() for i in sides)
-    if lo > hi:
+    # side A is the low end of s: its outward reach is -s
+    picks = _level_picks([height[i] for i in sides], [-s[sides[0]], s[sides[1]]], 0.5 * features.leaf)
+    if picks is None:
         return int(slab[e0]), int(slab[e1])
+    return int(slab[sides[0][picks[0]]]), int(slab[sides[1][picks[1]]])
+
+
+def _level_picks(heights: list[np.ndarray], reaches: list[np.ndarray], band: float, min_span: float | None = None) -> list[int] | None:
+    """For each side (its candidates' heights and outward reaches along the closing line), the
+    index of its most extreme candidate within ``band`` of the middle of the heights all sides
+    share (the nearest in height if none is that close); None when they share no heights (or
+    no more than ``min_span``)."""
+    lo = max(h.min() for h in heights)
+    hi = min(h.max() for h in heights)
+    if lo > hi or (min_span is not None and hi - lo <= min_span):
+        return None
     target = 0.5 * (lo + hi)
-    band = 0.5 * features.leaf
     picks = []
-    for members, sign in zip(sides, (1.0, -1.0)):  # side A is the low end of s
-        near = members[np.abs(height[members] - target) <= band]
-        if near.size:
-            picks.append(int(slab[near[np.argmin(sign * s[near])]]))
-        else:
-            picks.append(int(slab[members[np.argmin(np.abs(height[members] - target))]]))
-    return picks[0], picks[1]
+    for h, reach in zip(heights, reaches):
+        close = np.flatnonzero(np.abs(h - target) <= band)
+        picks.append(int(close[np.argmax(reach[close])]) if close.size else int(np.argmin(np.abs(h - target))))
+    return picks
 
 
 def _level_completed(
@@ -523,24 +531,18 @@ def _level_completed(
     if near_pts.shape[0] == 0 or far_mir.shape[0] == 0:
         return None
     far_pts = np.vstack([far_obs, far_mir])
-    far_pred = np.r_[np.zeros(far_obs.shape[0], dtype=bool), np.ones(far_mir.shape[0], dtype=bool)]
-    h_near = (near_pts - c) @ features.up
-    h_far = (far_pts - c) @ features.up
-    lo, hi = max(h_near.min(), h_far.min()), min(h_near.max(), h_far.max())
-    if lo > hi or hi - lo <= features.leaf:
+    picks = _level_picks(
+        [(near_pts - c) @ features.up, (far_pts - c) @ features.up],
+        [-sign * ((near_pts - c) @ closing), sign * ((far_pts - c) @ closing)],
+        0.5 * features.leaf,
+        min_span=features.leaf,
+    )
+    if picks is None:
         return None
-    target = 0.5 * (lo + hi)
-    band = 0.5 * features.leaf
     out = initial.copy()
+    out[near], out[far] = near_pts[picks[0]], far_pts[picks[1]]
     predicted = [False, False]
-    for pts, h, sgn, side in ((near_pts, h_near, -sign, near), (far_pts, h_far, sign, far)):
-        close = np.flatnonzero(np.abs(h - target) <= band)
-        if close.size == 0:
-            close = np.array([int(np.argmin(np.abs(h - target)))])
-        j = int(close[np.argmax(sgn * ((pts[close] - c) @ closing))])
-        out[side] = pts[j]
-        if side == far:
-            predicted[far] = bool(far_pred[j])
+    predicted[far] = picks[1] >= far_obs.shape[0]  # the far pick is one of the completed points
     return out, predicted
 
 

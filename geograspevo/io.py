@@ -198,6 +198,8 @@ _PCD_DATA = ("ascii", "binary", "binary_compressed")
 def _pcd_layout(header: dict[str, list[str]], source: str) -> tuple[list[str], list[str], list[int], list[int], int, int, int]:
     """Fields, types, sizes, counts, width, height and point count of a PCD header, checked."""
     fields = [f.lower() for f in header["FIELDS"]]
+    if not {"x", "y", "z"} <= set(fields):
+        raise InputError(f"PCD has no x y z fields (fields: {' '.join(fields)})", source=source)
     n = len(fields)
     types = [t.upper() for t in header.get("TYPE", ["F"] * n)]
     try:
@@ -296,9 +298,6 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | N
     header, offset = _pcd_header(path)
     if "FIELDS" not in header or "DATA" not in header:
         raise InputError("not a PCD file (no FIELDS/DATA header)", source=str(path))
-    fields = [f.lower() for f in header["FIELDS"]]
-    if not {"x", "y", "z"} <= set(fields):
-        raise InputError(f"PCD has no x y z fields (fields: {' '.join(fields)})", source=str(path))
     fields, types, sizes, counts, width, height, n_declared = _pcd_layout(header, str(path))
     mode = header["DATA"][0].lower()
     if mode == "ascii":
@@ -475,13 +474,17 @@ def _read_text_cloud(path: Path) -> np.ndarray:
     return data[:, :3]
 
 
-def _read_npy(path: Path) -> np.ndarray:
+def _load_npy(path: Path) -> np.ndarray:
+    """An .npy array (no pickled objects), or an InputError naming the file."""
     try:
-        data = np.load(path, allow_pickle=False)
+        return np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as err:
         problem = "holds Python objects, not numbers" if "pickle" in str(err) else _numpy_message(err)
         raise InputError(f"not a readable .npy array: {problem}", source=str(path)) from None
-    return check_points(data, source=str(path))
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    return check_points(_load_npy(path), source=str(path))
 
 
 # --------------------------------------------------------------------------- images
@@ -552,6 +555,14 @@ def _read_tiff(path: Path) -> np.ndarray:
     return arr[:, :, 0] if spp == 1 else arr
 
 
+def _ends_with(path: Path, marker: bytes, window: int = 65536) -> bool:
+    """Whether an image file's end-of-image marker lies in its last ``window`` bytes (data
+    after it, which decoders ignore, is allowed; a truncated file has none)."""
+    with open(path, "rb") as fh:
+        fh.seek(max(0, path.stat().st_size - window))
+        return marker in fh.read()
+
+
 def read_image(path: str | Path) -> np.ndarray:
     """Read a PNG, TIFF or NPY image into a numpy array (H, W) or (H, W, C).
 
@@ -566,11 +577,7 @@ def read_image(path: str | Path) -> np.ndarray:
     if suffix in (".tif", ".tiff"):
         return _read_tiff(path)
     if suffix == ".npy":
-        try:
-            return np.load(path, allow_pickle=False)
-        except (ValueError, OSError, EOFError) as err:
-            problem = "holds Python objects, not numbers" if "pickle" in str(err) else _numpy_message(err)
-            raise InputError(f"not a readable .npy array: {problem}", source=str(path)) from None
+        return _load_npy(path)
     if suffix not in (".png", ".jpg", ".jpeg"):
         raise InputError(f"unsupported image type {suffix!r}", source=str(path), hint="use PNG, TIFF or NPY")
     with open(path, "rb") as fh:
@@ -580,15 +587,10 @@ def read_image(path: str | Path) -> np.ndarray:
     if suffix in (".jpg", ".jpeg"):  # libjpeg would print its own complaint before ours
         if magic[:2] != b"\xff\xd8":
             raise InputError("not a JPEG file", source=str(path))
-        with open(path, "rb") as fh:
-            fh.seek(max(0, path.stat().st_size - 65536))
-            if b"\xff\xd9" not in fh.read():
-                raise InputError("truncated JPEG (no end-of-image marker)", source=str(path))
-    if suffix == ".png":
-        with open(path, "rb") as fh:
-            fh.seek(max(0, path.stat().st_size - 65536))
-            if b"IEND" not in fh.read():  # Open3D decodes a truncated PNG's first rows silently
-                raise InputError("truncated PNG (no IEND chunk at its end)", source=str(path))
+        if not _ends_with(path, b"\xff\xd9"):
+            raise InputError("truncated JPEG (no end-of-image marker)", source=str(path))
+    if suffix == ".png" and not _ends_with(path, b"IEND"):  # Open3D decodes a truncated PNG's first rows silently
+        raise InputError("truncated PNG (no IEND chunk at its end)", source=str(path))
     image = o3d().io.read_image(str(path))
     arr = np.asarray(image)
     if arr.ndim < 2 or arr.size == 0:

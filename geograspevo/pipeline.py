@@ -334,9 +334,9 @@ def grasp_object(
                 if ts is None:
                     pass_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
                     continue
-                seen = {(item[2], item[3]) for item in found}  # a wider pass repeats the band's thumbs
+                known_thumbs = {(item[2], item[3]) for item in found}  # a wider pass repeats the band's thumbs
                 for g in range(ts.thumb.size):
-                    if ts.score[g] <= ceiling and (side_index, int(ts.thumb[g])) not in seen:
+                    if ts.score[g] <= ceiling and (side_index, int(ts.thumb[g])) not in known_thumbs:
                         found.append((tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
             if not any(t is not None for t in frame_scores):  # the debug view shows the first pass with tuples
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
