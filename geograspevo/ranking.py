@@ -88,8 +88,10 @@ def _pair(
     perp = d - offset[:, :, None] * side.axis
     length = np.linalg.norm(perp, axis=2)
     u = perp / np.maximum(length, 1e-12)[:, :, None]
-    anti = 0.5 * (np.clip(-(u * nt[:, None, :]).sum(2), 0, 1) + np.clip((u * nf[None, :, :]).sum(2), 0, 1))
     dist = np.linalg.norm(d, axis=2)
+    # One opposing finger: the hand closes along the thumb-finger line itself (docs/algorithm.md, r1).
+    ua = d / np.maximum(dist, 1e-12)[:, :, None] if len(gripper.fingers) == 1 else u
+    anti = 0.5 * (np.clip(-(ua * nt[:, None, :]).sum(2), 0, 1) + np.clip((ua * nf[None, :, :]).sum(2), 0, 1))
     feasible = (
         (np.abs(u @ features.up) <= max_tilt_sin)
         & (offset >= spec.aperture_lo - tol)
@@ -193,6 +195,8 @@ def tuple_terms(
     offset = d @ side.axis
     perp = d - offset[:, :, None] * side.axis
     u = perp / np.maximum(np.linalg.norm(perp, axis=2), 1e-12)[:, :, None]
+    if n == 1:  # one opposing finger: the whole line, as in _pair
+        u = d / np.maximum(np.linalg.norm(d, axis=2), 1e-12)[:, :, None]
     anti = 0.5 * (np.clip(-(u * nt[:, None, :]).sum(2), 0, 1) + np.clip((u * nf).sum(2), 0, 1))
     r1 = anti.mean(axis=1)
 

@@ -116,3 +116,39 @@ def test_thumb_candidates_stay_near_the_grasping_plane(rng):
         assert band.thumb.size > 0 and np.all(np.abs(along) <= 0.01 + 1e-12)
         assert set(band.thumb.tolist()) <= set(ball.thumb.tolist())
         assert np.ptp(feats.points[ball.thumb] @ ball.axis) > 0.03  # the paper's ball strays further
+
+
+def _line_case(gripper, finger_points):
+    """A thumb at the origin facing -x, fingers at ``finger_points`` facing +x; spread axis y."""
+    from types import SimpleNamespace
+
+    pts = np.vstack([[0.0, 0.0, 0.0], finger_points])
+    normals = np.tile([1.0, 0.0, 0.0], (len(pts), 1))
+    normals[0] = [-1.0, 0.0, 0.0]
+    features = SimpleNamespace(points=pts, normals=normals, curvature=np.zeros(len(pts)))
+    n = len(gripper.fingers)
+    side = SimpleNamespace(
+        axis=np.array([0.0, 1.0, 0.0]), closing=np.array([1.0, 0.0, 0.0]), radius=0.05,
+        thumb=np.array([0]), fingers=[np.arange(1, len(pts))] * n,
+        thumb_line=np.zeros(3), finger_line=np.array([0.05, 0.0, 0.0]),
+    )
+    return features, side
+
+
+def test_two_finger_antipodality_is_judged_on_the_whole_line():
+    # One opposing finger: the hand closes along the thumb-finger line itself, so a finger
+    # displaced along the spread axis tilts that line off both normals (a parallel gripper's
+    # oblique squeeze across a banana).
+    gripper = load_gripper("robotiq-2f-85")
+    features, side = _line_case(gripper, [[0.05, 0.0, 0.0], [0.05, 0.01, 0.0]])
+    r1 = tuple_terms(features, side, gripper, np.array([0, 0]), np.array([[1], [2]]))[:, 0]
+    np.testing.assert_allclose(r1, [1.0, 0.05 / np.hypot(0.05, 0.01)])
+
+
+def test_spread_fingers_antipodality_is_judged_across_the_object():
+    # Several fingers are spread along the axis on purpose: each pair is judged in the
+    # cross-section, so the spread itself costs nothing.
+    gripper = load_gripper("paper-3f")
+    features, side = _line_case(gripper, [[0.05, -0.042, 0.0], [0.05, 0.037, 0.0]])
+    r1 = tuple_terms(features, side, gripper, np.array([0]), np.array([[1, 2]]))[:, 0]
+    np.testing.assert_allclose(r1, [1.0])
