@@ -162,12 +162,12 @@ class ObjectParams:
     aperture_tolerance_factor: float = 0.5  # aperture ranges widened by factor * voxel leaf each side
     max_candidates: int = 64  # per finger and side, the nearest to the seed are kept
     outline_depth_m: float = 0.003  # candidates lie within this of their slab's extreme along the closing line
-    closing_tilt_max_deg: float = 10.0
+    closing_tilt_max_deg: float = 10.0  # thumb-finger lines across the object rise or fall at most this from the table plane
     check_occluders: bool = False  # also drop grasps whose fingertip strokes start behind another object (docs/algorithm.md)
     complete_hidden_side: bool = True  # mirror the seen side's outline onto the unseen side (docs/algorithm.md)
     symmetry_band_m: float = 0.003  # the symmetry plane passes through the middle of the points this close to the top
     shadow_tolerance_m: float = 0.003  # a completed point must lie this far behind the observed surface
-    rim_drop_m: float = 0.0045  # contacts on an upward-facing rim move down this much (within the 5 mm contract)  # thumb-finger lines across the object rise or fall at most this from the table plane
+    rim_drop_m: float = 0.0045  # contacts on an upward-facing rim move down at least this much (docs/algorithm.md, "Off the rim")
 
     def __post_init__(self) -> None:
         _check_kinds(self, "object.")

@@ -32,10 +32,11 @@ log = logging.getLogger(__name__)
 
 DEFAULT_GRIPPER = "paper-3f"
 _BEHIND_CAMERA_FRACTION = 0.05
-_MAX_OBSTACLE_POINTS = 60_000  # fingertip collision checks use at most this many scene points  # more points than this with z <= 0: not a camera-frame cloud
+_MAX_OBSTACLE_POINTS = 60_000  # fingertip collision checks use at most this many scene points
 _SIDE_NAMES = ("A", "B")
 PATCH_RADIUS_FRACTION = 0.25  # soft-finger contact patch radius = this * tip size
 RIM_NORMAL_UP_COS = 0.87  # cos(30 deg): a normal this close to the table normal faces up
+RIM_FLOOR_MARGIN_M = 0.002  # a contact moved off a rim keeps its tip this much above the lowest it may go
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 
 
@@ -115,18 +116,37 @@ def _opening_rejections(features, side, gripper: GripperSpec) -> int:
     return int(total - ok.sum())
 
 
-def _off_the_rim(positions: np.ndarray, normals: np.ndarray, up: np.ndarray, drop_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Move contacts that sit on an upward-facing rim down by ``drop_m`` along the table normal.
+def _off_the_rim(
+    positions: np.ndarray, normals: np.ndarray, up: np.ndarray, drop_m: float, plane: np.ndarray | None = None, tip_size_m: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Move contacts that sit on an upward-facing rim down the side below it.
 
     A contact whose estimated normal faces up (more than 60 degrees from the table plane) is on
-    the rim of a top face: the fingertip closing there catches the edge and slips. The side below
-    the rim is usually unseen from one view; moving the contact down by less than the 5 mm the
-    output contract allows puts it on that side, off the rounded edge. Normals are kept.
+    the rim of a top face: the fingertip closing there catches the edge, or a lip under it, and
+    slips. The side below the rim is usually unseen from one view. Without a table ``plane``
+    such a contact moves ``drop_m`` down along the table normal. With one, it moves to the mean
+    height of the grasp's other contacts (those not on a rim; at least ``drop_m`` down), so that
+    the hand closes level; when every contact of the grasp is on a rim, each moves a tip's
+    diameter down (``tip_size_m``), at most half-way to the table. No contact moves lower than a
+    tip radius plus ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, nor less
+    than ``drop_m``. Normals are kept. ``positions`` and ``normals`` are ``(..., K, 3)``: any
+    leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and how far each contact
+    moved, ``(..., K)``.
     """
+    on_rim = normals @ up > RIM_NORMAL_UP_COS  # (..., K)
     if drop_m <= 0:
-        return positions, normals
-    on_rim = normals @ up > RIM_NORMAL_UP_COS  # (..., K): any leading shape, e.g. (G, K, 3) grasps
-    return positions - (on_rim * drop_m)[..., None] * up, normals
+        return positions, np.zeros(on_rim.shape)
+    drop = np.full(on_rim.shape, drop_m)
+    if plane is not None:
+        height = signed_distance(positions, plane)
+        floor = 0.5 * tip_size_m + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
+        others = (~on_rim).sum(axis=-1, keepdims=True)
+        level = (height * ~on_rim).sum(axis=-1, keepdims=True) / np.maximum(others, 1)
+        target = np.where(others > 0, np.minimum(level, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
+        target = np.maximum(target, floor)
+        drop = np.maximum(drop_m, np.minimum(height - target, height - floor))
+    drop = np.where(on_rim, drop, 0.0)
+    return positions - drop[..., None] * up, drop
 
 
 def _stroke_starts(positions: np.ndarray, radius: float) -> np.ndarray:
@@ -163,7 +183,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if plane is None and intrinsics is None and not occluders:
         return ts, ""
     idx = np.c_[ts.thumb, ts.fingers]
-    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m)
+    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m)
     radius = 0.5 * gripper.tip_size_m
     keep = np.ones(idx.shape[0], dtype=bool)
     reason = ""
@@ -378,7 +398,8 @@ def grasp_object(
         for i in kept:
             _, neg_score, side_index, thumb, g, ts, side, frame = found[i]
             idx = np.r_[thumb, ts.fingers[g]]
-            pos, nrm = _off_the_rim(features.points[idx], features.normals[idx], up_vec, params.object.rim_drop_m)
+            nrm = features.normals[idx]
+            pos, moved = _off_the_rim(features.points[idx], nrm, up_vec, params.object.rim_drop_m, plane, gripper.tip_size_m)
             pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)
             if pose.approach @ up_vec > 1e-6:
                 rejected["approach"] += 1
@@ -392,6 +413,7 @@ def grasp_object(
                     collision_free = collision_free and bool(_strokes_clear(pos[None], plane, 0.5 * gripper.tip_size_m)[0])
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
             observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
+            observed &= moved <= params.object.rim_drop_m + 1e-12  # moved further down an unseen side: not an observed point
             candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
         candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))

@@ -110,11 +110,12 @@ def tabletop_scene(rng: np.random.Generator, objects=("box", "cylinder"), spacin
     return cam, np.concatenate(labels)
 
 
-def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float = 0.005, angle: float = 0.01) -> None:
+def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float = 0.005, angle: float = 0.01, up=None) -> None:
     """Every observed contact is within ``max_gap`` of an observed point (off a rim: moved down
-    by less than that); every completed contact (``observed`` False) lies on the unseen side:
-    behind an observed point of the object on its line of sight from the camera at the origin,
-    and no farther from the observed points than the object is wide."""
+    by less than that); every completed contact (``observed`` False) lies on the unseen side,
+    no farther from the observed points than the object is wide: behind an observed point of
+    the object on its line of sight from the camera at the origin, or (moved off a rim, with the
+    table normal ``up`` given) straight under an observed point, within ``max_gap`` of its vertical."""
     pos = np.array([c.position for c in grasp.contacts])
     observed = np.array([c.observed for c in grasp.contacts])
     d = np.min(np.linalg.norm(object_points[None, :, :] - pos[:, None, :], axis=2), axis=1)
@@ -125,7 +126,13 @@ def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float =
         rng = np.linalg.norm(object_points, axis=1)
         cos = (object_points @ q) / (rng * np.linalg.norm(q))
         on_ray = cos >= np.cos(angle)
-        assert np.any(rng[on_ray] < np.linalg.norm(q)), "a completed contact the camera would have seen"
+        hidden = np.any(rng[on_ray] < np.linalg.norm(q))
+        if not hidden and up is not None:
+            rel = object_points - q
+            rise = rel @ up
+            beside = np.linalg.norm(rel - np.outer(rise, up), axis=1)
+            hidden = bool(np.any((rise > 0) & (beside <= max_gap)))
+        assert hidden, "a completed contact the camera would have seen"
 
 
 def assert_opposite_sides(contacts: np.ndarray, object_points: np.ndarray, radius: float = 0.015, margin: float = 0.02) -> None:

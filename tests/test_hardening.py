@@ -201,7 +201,8 @@ def test_fuzz_detect_gives_valid_results_or_our_errors(points, gripper, seed):
     for obj in result.objects:
         for g in obj.grasps:
             assert len(g.contacts) == n
-            assert_contacts_supported(g, points)  # input points (off a rim: within 5 mm), or completed behind them
+            up = np.array(result.plane["coefficients"][:3]) if result.plane is not None else None
+            assert_contacts_supported(g, points, up=up)  # input points (off a rim: within 5 mm), or completed behind or under them
             assert all(abs(np.linalg.norm(c.normal) - 1) < 1e-9 for c in g.contacts)
 
 

@@ -8,7 +8,9 @@ from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, 
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
+from geograspevo.collision import TABLE_CLEARANCE_M
 from geograspevo.params import DetectParams, ObjectParams, PlaneParams
+from geograspevo.pipeline import RIM_FLOOR_MARGIN_M, _off_the_rim
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +27,7 @@ def _check_grasp_geometry(result, points, gripper):
             # an observed point of its object (off a rim: within 5 mm of one), or one completed
             # on its unseen side
             member = points[obj.indices]
-            assert_contacts_supported(g, member)
+            assert_contacts_supported(g, member, up=np.array(result.plane["coefficients"][:3]))
             normals = np.array([c.normal for c in g.contacts])
             np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
             # thumb and fingers on opposite sides of the object's centroid
@@ -287,3 +289,37 @@ def test_a_lying_pen_is_too_low_but_a_box_as_low_is_grasped():
         assert bool(obj.grasps) == grasped, obj.reason
         if not grasped:
             assert "too low" in obj.reason and "round" in obj.reason
+
+
+def _rim_case(heights, rim):
+    """One grasp of contacts at ``heights`` above the table z = 0; ``rim`` ones face up."""
+    pos = np.array([[0.01 * k, 0.0, h] for k, h in enumerate(heights)])
+    nrm = np.where(np.asarray(rim)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    return pos[None], nrm[None]
+
+
+PLANE_Z0 = np.array([0.0, 0.0, 1.0, 0.0])
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def test_a_rim_contact_moves_level_with_the_grasps_other_contacts():
+    pos, nrm = _rim_case([0.05, 0.03, 0.032], [True, False, False])
+    moved, drop = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025)
+    np.testing.assert_allclose(moved[0, :, 2], [0.031, 0.03, 0.032])
+    np.testing.assert_allclose(drop[0], [0.019, 0.0, 0.0])
+    np.testing.assert_allclose(moved[0, :, :2], pos[0, :, :2])  # straight down
+    # a rim contact already lower than the others still leaves the rim by the minimum drop
+    pos, nrm = _rim_case([0.03, 0.05], [True, False])
+    np.testing.assert_allclose(_off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025)[1][0], [0.0045, 0.0])
+
+
+def test_rim_contacts_alone_move_a_tip_down_at_most_half_way_and_never_into_the_table():
+    tip = 0.025
+    floor = 0.5 * tip + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
+    for h, expected in ((0.20, 0.175), (0.04, 0.02), (0.025, floor), (0.018, 0.018 - 0.0045)):
+        pos, nrm = _rim_case([h, h], [True, True])
+        moved, _ = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, tip)
+        np.testing.assert_allclose(moved[0, :, 2], expected)
+    # without a table plane: the fixed drop
+    pos, nrm = _rim_case([0.05, 0.03], [True, False])
+    np.testing.assert_allclose(_off_the_rim(pos, nrm, UP, 0.0045)[0][0, :, 2], [0.0455, 0.03])
