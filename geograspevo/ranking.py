@@ -105,7 +105,9 @@ def _pair(
         rise = (CLOSING_STROKE_M + radius) * (u @ features.up)  # (T, C): how much the line rises over a stroke
         floor = radius + TABLE_CLEARANCE_M
         feasible &= (heights[thumb][:, None] - rise >= floor) & (heights[finger][None, :] + rise >= floor)
-    return anti, _distance_term(offset, spec.aperture_lo, spec.aperture_hi), feasible
+    # one opposing finger: nothing to spread (docs/algorithm.md, r4)
+    dist_term = np.ones_like(offset) if len(gripper.fingers) == 1 else _distance_term(offset, spec.aperture_lo, spec.aperture_hi)
+    return anti, dist_term, feasible
 
 
 def rank_side(
@@ -208,7 +210,7 @@ def tuple_terms(
         [_distance_term(offset[:, k], gripper.fingers[k].aperture_lo, gripper.fingers[k].aperture_hi) for k in range(n)],
         axis=1,
     )
-    r4 = dist_terms.mean(axis=1)
+    r4 = dist_terms.mean(axis=1) if n > 1 else np.ones(g)
     l_thumb = _linearity_term(pt, side.thumb_line, side.axis, side.radius)
     l_fing = _linearity_term(pf.reshape(-1, 3), side.finger_line, side.axis, side.radius).reshape(g, n)
     r5 = (l_thumb + l_fing.sum(axis=1)) / (n + 1)

@@ -152,3 +152,12 @@ def test_spread_fingers_antipodality_is_judged_across_the_object():
     features, side = _line_case(gripper, [[0.05, -0.042, 0.0], [0.05, 0.037, 0.0]])
     r1 = tuple_terms(features, side, gripper, np.array([0]), np.array([[1, 2]]))[:, 0]
     np.testing.assert_allclose(r1, [1.0])
+
+
+def test_one_opposing_finger_has_no_spread_to_reward():
+    # r4 measures how far the fingers are spread along the axis; a single jaw whose range
+    # straddles 0 would otherwise be rewarded for leaving the thumb's line.
+    gripper = load_gripper("robotiq-2f-85")
+    features, side = _line_case(gripper, [[0.05, 0.0, 0.0], [0.05, 0.005, 0.0]])
+    r4 = tuple_terms(features, side, gripper, np.array([0, 0]), np.array([[1], [2]]))[:, 3]
+    np.testing.assert_allclose(r4, [1.0, 1.0])
