@@ -37,6 +37,7 @@ _SIDE_NAMES = ("A", "B")
 PATCH_RADIUS_FRACTION = 0.25  # soft-finger contact patch radius = this * tip size
 RIM_NORMAL_UP_COS = 0.87  # cos(30 deg): a normal this close to the table normal faces up
 RIM_FLOOR_MARGIN_M = 0.002  # a contact moved off a rim keeps its tip this much above the lowest it may go
+OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within this of an observed point
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 
 
@@ -125,13 +126,14 @@ def _off_the_rim(
     the rim of a top face: the fingertip closing there catches the edge, or a lip under it, and
     slips. The side below the rim is usually unseen from one view. Without a table ``plane``
     such a contact moves ``drop_m`` down along the table normal. With one, it moves to the mean
-    height of the grasp's other contacts (those not on a rim; at least ``drop_m`` down), so that
-    the hand closes level; when every contact of the grasp is on a rim, each moves a tip's
-    diameter down (``tip_size_m``), at most half-way to the table. No contact moves lower than a
-    tip radius plus ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, nor less
-    than ``drop_m``. Normals are kept. ``positions`` and ``normals`` are ``(..., K, 3)``: any
-    leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and how far each contact
-    moved, ``(..., K)``.
+    height of the grasp's other contacts (those not on a rim), so that the hand closes level;
+    when every contact of the grasp is on a rim, each moves a tip's diameter down
+    (``tip_size_m``), at most half-way to the table. It stops a tip radius plus
+    ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, but always moves at least
+    ``drop_m`` (the minimum wins: the too-low check of :func:`grasp_object` keeps a tip centred
+    that low above the table). Normals are kept. ``positions`` and ``normals`` are
+    ``(..., K, 3)``: any leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and
+    how far each contact moved, ``(..., K)``.
     """
     on_rim = normals @ up > RIM_NORMAL_UP_COS  # (..., K)
     if drop_m <= 0:
@@ -144,7 +146,7 @@ def _off_the_rim(
         level = (height * ~on_rim).sum(axis=-1, keepdims=True) / np.maximum(others, 1)
         target = np.where(others > 0, np.minimum(level, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
         target = np.maximum(target, floor)
-        drop = np.maximum(drop_m, np.minimum(height - target, height - floor))
+        drop = np.maximum(drop_m, height - target)
     drop = np.where(on_rim, drop, 0.0)
     return positions - drop[..., None] * up, drop
 
@@ -413,7 +415,7 @@ def grasp_object(
                     collision_free = collision_free and bool(_strokes_clear(pos[None], plane, 0.5 * gripper.tip_size_m)[0])
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
             observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
-            observed &= moved <= params.object.rim_drop_m + 1e-12  # moved further down an unseen side: not an observed point
+            observed &= moved <= OBSERVED_GAP_M  # moved further down an unseen side: not an observed point
             candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
         candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))

@@ -28,8 +28,9 @@ def _vec(v: np.ndarray) -> list[float]:
 class Contact:
     """One fingertip contact: finger name, position (3,), outward unit normal (3,).
 
-    ``observed`` is True for a point of the observed surface, False for a point completed on the
-    unseen side of the object (the mirror image of an observed one, docs/algorithm.md).
+    ``observed`` is True for a point of the observed surface (or within 5 mm of one, moved off a
+    rim), False for a point on the unseen side of the object: the mirror image of an observed
+    one, or a rim contact moved further down the side under the rim (docs/algorithm.md).
     """
 
     finger: str

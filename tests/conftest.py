@@ -119,7 +119,8 @@ def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float =
     pos = np.array([c.position for c in grasp.contacts])
     observed = np.array([c.observed for c in grasp.contacts])
     d = np.min(np.linalg.norm(object_points[None, :, :] - pos[:, None, :], axis=2), axis=1)
-    assert d[observed].max() <= max_gap, d
+    if observed.any():
+        assert d[observed].max() <= max_gap, d
     size = float(np.linalg.norm(np.ptp(object_points, axis=0)))
     for q in pos[~observed]:
         assert d[~observed].max() <= size

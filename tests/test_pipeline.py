@@ -323,3 +323,16 @@ def test_rim_contacts_alone_move_a_tip_down_at_most_half_way_and_never_into_the_
     # without a table plane: the fixed drop
     pos, nrm = _rim_case([0.05, 0.03], [True, False])
     np.testing.assert_allclose(_off_the_rim(pos, nrm, UP, 0.0045)[0][0, :, 2], [0.0455, 0.03])
+
+
+@pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "shadow"])
+def test_contacts_moved_off_a_rim_are_reported_as_unseen(gripper_name):
+    # The synthetic sample's box is seen from above: its grasps' contacts start on the top
+    # face's rim and move down its unseen sides, further than the 5 mm an observed contact may be
+    # from an observed point, so they must say observed: false.
+    scene = load_scene(SAMPLES / "synthetic_tabletop")
+    gripper = load_gripper(gripper_name)
+    result = detect(scene, gripper, seed=0)
+    _check_grasp_geometry(result, scene.points, gripper)
+    moved = [c for o in result.objects for g in o.grasps for c in g.contacts if not c.observed]
+    assert moved, "the sample has rim contacts moved down its unseen sides"

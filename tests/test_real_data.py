@@ -87,7 +87,7 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
             for g in obj.grasps:
                 pos = np.array([c.position for c in g.contacts])
                 assert pos.shape == (gripper.n_fingers, 3)
-                assert_contacts_supported(g, scene.points[obj.indices])
+                assert_contacts_supported(g, scene.points[obj.indices], up=np.array(result.plane["coefficients"][:3]))
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
     # Measured: paper-3f 21 of 22 fitting objects, robotiq-2f-85 23 of 24, allegro 26 of 27 (the
