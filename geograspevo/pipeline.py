@@ -37,6 +37,8 @@ _SIDE_NAMES = ("A", "B")
 PATCH_RADIUS_FRACTION = 0.25  # soft-finger contact patch radius = this * tip size
 RIM_NORMAL_UP_COS = 0.87  # cos(30 deg): a normal this close to the table normal faces up
 RIM_FLOOR_MARGIN_M = 0.002  # a contact moved off a rim keeps its tip this much above the lowest it may go
+TILTED_UP_SIN = 0.26  # sin(15 deg): a normal facing up more than this (but not a rim's) is on an upper edge
+TILTED_ABOVE_M = 0.003  # such a contact this much above the grasp's side contacts moves level with them
 OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within this of an observed point
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 
@@ -131,7 +133,10 @@ def _off_the_rim(
     (``tip_size_m``), at most half-way to the table. It stops a tip radius plus
     ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, but always moves at least
     ``drop_m`` (the minimum wins: the too-low check of :func:`grasp_object` keeps a tip centred
-    that low above the table). Normals are kept. ``positions`` and ``normals`` are
+    that low above the table). A contact whose normal faces up by more than 15 degrees, not a
+    rim's, and that lies more than ``TILTED_ABOVE_M`` above the mean height of the grasp's side
+    contacts (neither on a rim nor tilted up) moves down level with them too, without the
+    minimum. Normals are kept. ``positions`` and ``normals`` are
     ``(..., K, 3)``: any leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and
     how far each contact moved, ``(..., K)``.
     """
@@ -147,7 +152,15 @@ def _off_the_rim(
         target = np.where(others > 0, np.minimum(level, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
         target = np.maximum(target, floor)
         drop = np.maximum(drop_m, height - target)
-    drop = np.where(on_rim, drop, 0.0)
+        drop = np.where(on_rim, drop, 0.0)
+        tilted = (normals @ up > TILTED_UP_SIN) & ~on_rim
+        side = ~on_rim & ~tilted
+        sides = side.sum(axis=-1, keepdims=True)
+        side_level = (height * side).sum(axis=-1, keepdims=True) / np.maximum(sides, 1)
+        lower = tilted & (sides > 0) & (height - side_level > TILTED_ABOVE_M)
+        drop = drop + np.where(lower, np.maximum(np.minimum(height - side_level, height - floor), 0.0), 0.0)
+    else:
+        drop = np.where(on_rim, drop, 0.0)
     return positions - drop[..., None] * up, drop
 
 

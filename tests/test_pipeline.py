@@ -336,3 +336,20 @@ def test_contacts_moved_off_a_rim_are_reported_as_unseen(gripper_name):
     _check_grasp_geometry(result, scene.points, gripper)
     moved = [c for o in result.objects for g in o.grasps for c in g.contacts if not c.observed]
     assert moved, "the sample has rim contacts moved down its unseen sides"
+
+
+def test_a_contact_tilted_up_above_the_side_contacts_moves_level_with_them():
+    # the thumb's normal faces 20 degrees up and it sits 15 mm above the two side contacts:
+    # it is on an upper edge, and moves down to their mean height, without the rim's minimum
+    pos = np.array([[0.0, 0.0, 0.045], [0.08, -0.02, 0.03], [0.08, 0.02, 0.03]])[None]
+    tilt = np.radians(20.0)
+    nrm = np.array([[-np.cos(tilt), 0.0, np.sin(tilt)], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])[None]
+    moved, drop = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025)
+    np.testing.assert_allclose(moved[0, :, 2], [0.03, 0.03, 0.03])
+    # 2 mm above them it stays; so does a contact tilted only 10 degrees up
+    pos2 = pos.copy()
+    pos2[0, 0, 2] = 0.032
+    np.testing.assert_allclose(_off_the_rim(pos2, nrm, UP, 0.0045, PLANE_Z0, 0.025)[1], 0.0)
+    shallow = nrm.copy()
+    shallow[0, 0] = [-np.cos(np.radians(10.0)), 0.0, np.sin(np.radians(10.0))]
+    np.testing.assert_allclose(_off_the_rim(pos, shallow, UP, 0.0045, PLANE_Z0, 0.025)[1], 0.0)
