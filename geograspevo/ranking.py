@@ -89,11 +89,12 @@ def _pair(
     length = np.linalg.norm(perp, axis=2)
     u = perp / np.maximum(length, 1e-12)[:, :, None]
     dist = np.linalg.norm(d, axis=2)
-    # One opposing finger: the hand closes along the thumb-finger line itself (docs/algorithm.md, r1).
+    # One opposing finger: the hand closes along the thumb-finger line itself (docs/algorithm.md,
+    # r1), so its antipodality, tilt and stroke are judged on that line.
     ua = d / np.maximum(dist, 1e-12)[:, :, None] if len(gripper.fingers) == 1 else u
     anti = 0.5 * (np.clip(-(ua * nt[:, None, :]).sum(2), 0, 1) + np.clip((ua * nf[None, :, :]).sum(2), 0, 1))
     feasible = (
-        (np.abs(u @ features.up) <= max_tilt_sin)
+        (np.abs(ua @ features.up) <= max_tilt_sin)
         & (offset >= spec.aperture_lo - tol)
         & (offset <= spec.aperture_hi + tol)
         & (dist <= gripper.max_opening_m)
@@ -102,7 +103,7 @@ def _pair(
     )
     if heights is not None:
         radius = 0.5 * gripper.tip_size_m
-        rise = (CLOSING_STROKE_M + radius) * (u @ features.up)  # (T, C): how much the line rises over a stroke
+        rise = (CLOSING_STROKE_M + radius) * (ua @ features.up)  # (T, C): how much the line rises over a stroke
         floor = radius + TABLE_CLEARANCE_M
         feasible &= (heights[thumb][:, None] - rise >= floor) & (heights[finger][None, :] + rise >= floor)
     # one opposing finger: nothing to spread (docs/algorithm.md, r4)
@@ -128,8 +129,9 @@ def rank_side(
         relaxed, to allow for the voxel grid.
     max_tilt_deg : float
         The line from the thumb to each finger across the object (its component orthogonal to
-        the spread axis) may rise or fall at most this angle from the table's plane: a hand
-        closes parallel to the table, not from the top of an object to its bottom.
+        the spread axis; with one opposing finger the whole line) may rise or fall at most this
+        angle from the table's plane: a hand closes parallel to the table, not from the top of an
+        object to its bottom.
     heights : (M,) float, optional
         Height of each of ``features.points`` above the table (m): tips whose closing stroke
         would start in or near the table make a tuple infeasible (see :func:`_pair`).

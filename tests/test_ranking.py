@@ -39,7 +39,8 @@ def _brute_force(features, side, gripper, weights, tol):
                 off = d @ side.axis
                 dist = np.linalg.norm(d)
                 perp = d - off * side.axis
-                if abs(perp @ features.up) > np.sin(np.radians(10.0)) * np.linalg.norm(perp):
+                line = d if len(gripper.fingers) == 1 else perp  # one opposing finger: the hand closes along d itself
+                if abs(line @ features.up) > np.sin(np.radians(10.0)) * np.linalg.norm(line):
                     ok = False
                 if not (spec.aperture_lo - tol <= off <= spec.aperture_hi + tol and MIN_CONTACT_GAP_M <= dist <= gripper.max_opening_m and d @ side.closing > 0):
                     ok = False
