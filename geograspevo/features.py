@@ -26,6 +26,8 @@ AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
+FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
+FOOT_SKIRT_MIN_POINTS = 10
 _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
 _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
@@ -173,7 +175,10 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     degrees across it), else the PCA of the points projected onto the table. One view samples a box's faces unevenly, which turns
     the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
-    measured and not kept: docs/algorithm.md, section 2.)
+    measured and not kept: docs/algorithm.md, section 2.) The horizontal length compared with
+    the height leaves out the points within ``FOOT_SKIRT_M`` of the object's lowest point (when
+    at least ``FOOT_SKIRT_MIN_POINTS`` remain): mixed pixels along a small object's foot trail
+    behind it along the lines of sight, and made a 10 cm figurine 11 cm long.
     """
     axes_fp, fill = _footprint_axes(points, up)
     if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
@@ -182,8 +187,10 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
         flat = points - np.outer(points @ up, up)
         _, _, axes = orthonormal_axes(flat)
         horizontal = unit(axes[0] - (axes[0] @ up) * up)
-    height = float(np.ptp(points @ up))
-    length = float(np.ptp(points @ horizontal))
+    h = points @ up
+    height = float(np.ptp(h))
+    above = h > h.min() + FOOT_SKIRT_M  # a skirt of mixed pixels at the foot does not make it long
+    length = float(np.ptp((points[above] if above.sum() >= FOOT_SKIRT_MIN_POINTS else points) @ horizontal))
     if height >= length:
         return up.copy(), True
     return horizontal, False

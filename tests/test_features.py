@@ -331,3 +331,24 @@ def test_a_lying_can_seen_from_one_end_keeps_its_axis():
     result = detect(points, "robotiq-2f-85", seed=0)
     (can,) = [o for o in result.objects if np.mean(truth[o.indices] == 1) > 0.9]
     assert np.degrees(np.arccos(min(1.0, abs(float(np.asarray(can.major_axis) @ axis))))) < 2.0
+
+
+def test_a_skirt_of_mixed_pixels_at_the_foot_does_not_lay_a_figurine_down(rng):
+    # a 10 cm tall, 3 cm wide figure; at its foot (the lowest 1.2 cm) mixed pixels trail 12 cm
+    # along one horizontal direction, as they do behind a small object along the lines of sight
+    from geograspevo.features import _resting_axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    t = rng.uniform(0, 2 * np.pi, 3000)
+    z = rng.uniform(0.01, 0.11, 3000)
+    body = np.c_[0.015 * np.cos(t), 0.015 * np.sin(t), z]
+    skirt = np.c_[rng.uniform(0.0, 0.12, 400), rng.normal(0, 0.003, 400), rng.uniform(0.01, 0.022, 400)]
+    axis, upright = _resting_axis(np.vstack([body, skirt]), up)
+    assert upright and axis @ up == 1.0
+    # a genuinely lying object as low as the skirt band stays lying
+    flat = np.c_[rng.uniform(0, 0.12, 2000), rng.uniform(0, 0.03, 2000), rng.uniform(0.01, 0.02, 2000)]
+    assert not _resting_axis(flat, up)[1]
+    # and a lying can (6 cm across, 10 cm long) stays lying
+    t = rng.uniform(0, np.pi, 3000)
+    can = np.c_[rng.uniform(0, 0.10, 3000), 0.03 * np.cos(t), 0.04 + 0.03 * np.sin(t) - 0.03]
+    assert not _resting_axis(can, up)[1]
