@@ -37,6 +37,7 @@ _SIDE_NAMES = ("A", "B")
 PATCH_RADIUS_FRACTION = 0.25  # soft-finger contact patch radius = this * tip size
 RIM_NORMAL_UP_COS = 0.87  # cos(30 deg): a normal this close to the table normal faces up
 RIM_FLOOR_MARGIN_M = 0.002  # a contact moved off a rim keeps its tip this much above the lowest it may go
+SPREAD_VERTICAL_COS = 0.5  # a finger-spread axis within 60 degrees of the table normal is vertical
 TILTED_UP_SIN = 0.26  # sin(15 deg): a normal facing up more than this (but not a rim's) is on an upper edge
 TILTED_ABOVE_M = 0.003  # such a contact this much above the grasp's side contacts moves level with them
 OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within this of an observed point
@@ -120,14 +121,17 @@ def _opening_rejections(features, side, gripper: GripperSpec) -> int:
 
 
 def _off_the_rim(
-    positions: np.ndarray, normals: np.ndarray, up: np.ndarray, drop_m: float, plane: np.ndarray | None = None, tip_size_m: float = 0.0
+    positions: np.ndarray, normals: np.ndarray, up: np.ndarray, drop_m: float, plane: np.ndarray | None = None, tip_size_m: float = 0.0,
+    level: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Move contacts that sit on an upward-facing rim down the side below it.
 
     A contact whose estimated normal faces up (more than 60 degrees from the table plane) is on
     the rim of a top face: the fingertip closing there catches the edge, or a lip under it, and
-    slips. The side below the rim is usually unseen from one view. Without a table ``plane``
-    such a contact moves ``drop_m`` down along the table normal. With one, it moves to the mean
+    slips. The side below the rim is usually unseen from one view. Without a table ``plane``, or
+    with ``level`` False (fingers spread along a vertical axis, one above the other, on a
+    standing object: their heights differ by design), such a contact moves ``drop_m`` down along
+    the table normal. Otherwise it moves to the mean
     height of the grasp's other contacts (those not on a rim), so that the hand closes level;
     when every contact of the grasp is on a rim, each moves a tip's diameter down
     (``tip_size_m``), at most half-way to the table. It stops a tip radius plus
@@ -144,7 +148,7 @@ def _off_the_rim(
     if drop_m <= 0:
         return positions, np.zeros(on_rim.shape)
     drop = np.full(on_rim.shape, drop_m)
-    if plane is not None:
+    if plane is not None and level:
         height = signed_distance(positions, plane)
         floor = 0.5 * tip_size_m + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
         others = (~on_rim).sum(axis=-1, keepdims=True)
@@ -186,7 +190,13 @@ def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> n
     return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
 
 
-def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0):
+def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
+    """Whether rim contacts are moved level with the others (:func:`_off_the_rim`): not when
+    several fingers are spread along a vertical axis (a standing object), one above the other."""
+    return len(gripper.fingers) == 1 or abs(float(side.axis @ up)) < SPREAD_VERTICAL_COS
+
+
+def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0, level: bool = True):
     """Drop the ranked tuples whose fingertip strokes would start in the table or outside the image
     (and, with ``check_occluders``, behind another object).
 
@@ -198,7 +208,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if plane is None and intrinsics is None and not occluders:
         return ts, ""
     idx = np.c_[ts.thumb, ts.fingers]
-    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m)
+    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
     radius = 0.5 * gripper.tip_size_m
     keep = np.ones(idx.shape[0], dtype=bool)
     reason = ""
@@ -259,7 +269,7 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
         ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
         stroke_reason = ""
         if ts is not None and not params.keep_colliding:
-            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id)
+            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, _levelled(gripper, side, feats.up))
     return side, ts, stroke_reason, counts
 
 
@@ -414,7 +424,7 @@ def grasp_object(
             _, neg_score, side_index, thumb, g, ts, side, frame = found[i]
             idx = np.r_[thumb, ts.fingers[g]]
             nrm = features.normals[idx]
-            pos, moved = _off_the_rim(features.points[idx], nrm, up_vec, params.object.rim_drop_m, plane, gripper.tip_size_m)
+            pos, moved = _off_the_rim(features.points[idx], nrm, up_vec, params.object.rim_drop_m, plane, gripper.tip_size_m, _levelled(gripper, side, up_vec))
             pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)
             if pose.approach @ up_vec > 1e-6:
                 rejected["approach"] += 1

@@ -353,3 +353,12 @@ def test_a_contact_tilted_up_above_the_side_contacts_moves_level_with_them():
     shallow = nrm.copy()
     shallow[0, 0] = [-np.cos(np.radians(10.0)), 0.0, np.sin(np.radians(10.0))]
     np.testing.assert_allclose(_off_the_rim(pos, shallow, UP, 0.0045, PLANE_Z0, 0.025)[1], 0.0)
+
+
+def test_fingers_spread_one_above_the_other_keep_their_heights():
+    # a standing object: the spread axis is vertical, the top finger's rim contact is high by
+    # design, so it only leaves the rim by the fixed drop
+    pos, nrm = _rim_case([0.086, 0.047, 0.018], [True, False, False])
+    moved, drop = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025, level=False)
+    np.testing.assert_allclose(drop[0], [0.0045, 0.0, 0.0])
+    np.testing.assert_allclose(_off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025)[0][0, 0, 2], 0.0325)
