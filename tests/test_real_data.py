@@ -90,7 +90,8 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert_contacts_supported(g, scene.points[obj.indices], up=np.array(result.plane["coefficients"][:3]))
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    # Measured: paper-3f 21 of 22 fitting objects, robotiq-2f-85 23 of 24, allegro 26 of 27 (the
+    # Measured: paper-3f 22 of 23 fitting objects (21 of 22 before a figurine's foot stopped
+    # laying it down, features._resting_axis), robotiq-2f-85 23 of 24, allegro 26 of 27 (the
     # initial points of a flat face at one height, features._level_extremes, found one more for
     # robotiq-2f-85; two large round objects, 11 and 12 cm across, no longer count as fitting it:
     # their chord grasps are refused, features.section_diameter). The misses: a wide low bowl
