@@ -144,20 +144,21 @@ def _off_the_rim(
     ``(..., K, 3)``: any leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and
     how far each contact moved, ``(..., K)``.
     """
-    on_rim = normals @ up > RIM_NORMAL_UP_COS  # (..., K)
-    if drop_m <= 0:
+    facing_up = normals @ up  # (..., K)
+    on_rim = facing_up > RIM_NORMAL_UP_COS
+    if drop_m <= 0 or not (facing_up > TILTED_UP_SIN).any():  # nothing on a rim or an upper edge
         return positions, np.zeros(on_rim.shape)
     drop = np.full(on_rim.shape, drop_m)
     if plane is not None and level:
         height = signed_distance(positions, plane)
         floor = 0.5 * tip_size_m + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
         others = (~on_rim).sum(axis=-1, keepdims=True)
-        level = (height * ~on_rim).sum(axis=-1, keepdims=True) / np.maximum(others, 1)
-        target = np.where(others > 0, np.minimum(level, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
+        others_height = (height * ~on_rim).sum(axis=-1, keepdims=True) / np.maximum(others, 1)
+        target = np.where(others > 0, np.minimum(others_height, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
         target = np.maximum(target, floor)
         drop = np.maximum(drop_m, height - target)
         drop = np.where(on_rim, drop, 0.0)
-        tilted = (normals @ up > TILTED_UP_SIN) & ~on_rim
+        tilted = (facing_up > TILTED_UP_SIN) & ~on_rim
         side = ~on_rim & ~tilted
         sides = side.sum(axis=-1, keepdims=True)
         side_level = (height * side).sum(axis=-1, keepdims=True) / np.maximum(sides, 1)
