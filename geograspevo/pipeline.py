@@ -124,23 +124,23 @@ def _off_the_rim(
     positions: np.ndarray, normals: np.ndarray, up: np.ndarray, drop_m: float, plane: np.ndarray | None = None, tip_size_m: float = 0.0,
     level: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Move contacts that sit on an upward-facing rim down the side below it.
+    """Move contacts that sit on an upward-facing rim, or on an upper edge, down the side below it.
 
     A contact whose estimated normal faces up (more than 60 degrees from the table plane) is on
     the rim of a top face: the fingertip closing there catches the edge, or a lip under it, and
     slips. The side below the rim is usually unseen from one view. Without a table ``plane``, or
     with ``level`` False (fingers spread along a vertical axis, one above the other, on a
     standing object: their heights differ by design), such a contact moves ``drop_m`` down along
-    the table normal. Otherwise it moves to the mean
-    height of the grasp's other contacts (those not on a rim), so that the hand closes level;
-    when every contact of the grasp is on a rim, each moves a tip's diameter down
-    (``tip_size_m``), at most half-way to the table. It stops a tip radius plus
-    ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, but always moves at least
-    ``drop_m`` (the minimum wins: the too-low check of :func:`grasp_object` keeps a tip centred
-    that low above the table). A contact whose normal faces up by more than 15 degrees, not a
-    rim's, and that lies more than ``TILTED_ABOVE_M`` above the mean height of the grasp's side
-    contacts (neither on a rim nor tilted up) moves down level with them too, without the
-    minimum. Normals are kept. ``positions`` and ``normals`` are
+    the table normal. Otherwise it moves to the mean height of the grasp's side contacts (those
+    whose normals face up by at most 15 degrees), so that the hand closes level, but at least
+    ``drop_m``; when the grasp has no side contact, a tip's diameter down (``tip_size_m``), at
+    most half-way to the table. A contact on an upper edge (its normal up by more than 15
+    degrees, not a rim's) moves level with the side contacts when it lies more than
+    ``TILTED_ABOVE_M`` above them, or with the rim contacts' rule when there is no side contact
+    but a rim contact; without the minimum. No contact stops lower than a tip radius plus
+    ``TABLE_CLEARANCE_M`` plus ``RIM_FLOOR_MARGIN_M`` above the table, except that a rim contact
+    always moves at least ``drop_m`` (the too-low check of :func:`grasp_object` keeps a tip
+    centred that low above the table). Normals are kept. ``positions`` and ``normals`` are
     ``(..., K, 3)``: any leading shape, e.g. (G, K, 3) grasps. Returns the moved positions and
     how far each contact moved, ``(..., K)``.
     """
@@ -152,18 +152,18 @@ def _off_the_rim(
     if plane is not None and level:
         height = signed_distance(positions, plane)
         floor = 0.5 * tip_size_m + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
-        others = (~on_rim).sum(axis=-1, keepdims=True)
-        others_height = (height * ~on_rim).sum(axis=-1, keepdims=True) / np.maximum(others, 1)
-        target = np.where(others > 0, np.minimum(others_height, height - drop_m), np.maximum(height - tip_size_m, 0.5 * height))
-        target = np.maximum(target, floor)
-        drop = np.maximum(drop_m, height - target)
-        drop = np.where(on_rim, drop, 0.0)
-        tilted = (facing_up > TILTED_UP_SIN) & ~on_rim
-        side = ~on_rim & ~tilted
+        tilted = (facing_up > TILTED_UP_SIN) & ~on_rim  # on an upper edge
+        side = ~on_rim & ~tilted  # on the object's sides: the heights to level with
         sides = side.sum(axis=-1, keepdims=True)
+        rims = on_rim.sum(axis=-1, keepdims=True)
         side_level = (height * side).sum(axis=-1, keepdims=True) / np.maximum(sides, 1)
-        lower = tilted & (sides > 0) & (height - side_level > TILTED_ABOVE_M)
-        drop = drop + np.where(lower, np.maximum(np.minimum(height - side_level, height - floor), 0.0), 0.0)
+        alone = np.maximum(height - tip_size_m, 0.5 * height)  # no side contact: a tip down, at most half-way
+        rim_target = np.maximum(np.where(sides > 0, np.minimum(side_level, height - drop_m), alone), floor)
+        rim_drop = np.maximum(drop_m, height - rim_target)
+        tilt_target = np.maximum(np.where(sides > 0, side_level, alone), floor)
+        tilt_moves = ((sides > 0) & (height - side_level > TILTED_ABOVE_M)) | ((sides == 0) & (rims > 0))
+        tilt_drop = np.where(tilt_moves, np.maximum(height - tilt_target, 0.0), 0.0)
+        drop = np.where(on_rim, rim_drop, np.where(tilted, tilt_drop, 0.0))
     else:
         drop = np.where(on_rim, drop, 0.0)
     return positions - drop[..., None] * up, drop

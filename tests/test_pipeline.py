@@ -362,3 +362,17 @@ def test_fingers_spread_one_above_the_other_keep_their_heights():
     moved, drop = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025, level=False)
     np.testing.assert_allclose(drop[0], [0.0045, 0.0, 0.0])
     np.testing.assert_allclose(_off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.025)[0][0, 0, 2], 0.0325)
+
+
+def test_a_rim_and_an_upper_edge_without_side_contacts_both_move_a_tip_down():
+    # a box seen from above: the jaw on the top face's rim, the thumb on the far edge's seam
+    # (normal 20 degrees up); neither side is seen, so both go a tip down, level
+    tilt = np.radians(20.0)
+    pos = np.array([[0.0, 0.0, 0.05], [0.08, 0.0, 0.049]])[None]
+    nrm = np.array([[-np.cos(tilt), 0.0, np.sin(tilt)], [0.0, 0.0, 1.0]])[None]
+    moved, _ = _off_the_rim(pos, nrm, UP, 0.0045, PLANE_Z0, 0.022)
+    np.testing.assert_allclose(moved[0, :, 2], [0.028, 0.027])
+    # two upper-edge contacts and no rim (the top of a low round section) stay where they are
+    both = nrm.copy()
+    both[0, 1] = [np.cos(tilt), 0.0, np.sin(tilt)]
+    np.testing.assert_allclose(_off_the_rim(pos, both, UP, 0.0045, PLANE_Z0, 0.022)[1], 0.0)
