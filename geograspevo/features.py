@@ -28,6 +28,7 @@ STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long sid
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
 FOOT_SKIRT_MIN_POINTS = 10
+FOOT_SKIRT_MIN_SHARE = 0.25  # ... and at least this share of the voxels lie above the skirt
 _MAX_SHADOW_POINTS = 20_000  # observed points used by the hidden-side visibility check
 _SHADOW_NEIGHBOURS = 16  # lines of sight compared per completed point
 _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this many voxel leaves at the object's range
@@ -177,7 +178,8 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
     measured and not kept: docs/algorithm.md, section 2.) The horizontal length compared with
     the height leaves out the points within ``FOOT_SKIRT_M`` of the object's lowest point (when
-    at least ``FOOT_SKIRT_MIN_POINTS`` remain): mixed pixels along a small object's foot trail
+    at least ``FOOT_SKIRT_MIN_POINTS`` and a ``FOOT_SKIRT_MIN_SHARE`` of them remain: a knob on a
+    low tray does not stand it up): mixed pixels along a small object's foot trail
     behind it along the lines of sight, and made a 10 cm figurine 11 cm long.
     """
     axes_fp, fill = _footprint_axes(points, up)
@@ -190,7 +192,8 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     h = points @ up
     height = float(np.ptp(h))
     above = h > h.min() + FOOT_SKIRT_M  # a skirt of mixed pixels at the foot does not make it long
-    length = float(np.ptp((points[above] if above.sum() >= FOOT_SKIRT_MIN_POINTS else points) @ horizontal))
+    enough = above.sum() >= max(FOOT_SKIRT_MIN_POINTS, FOOT_SKIRT_MIN_SHARE * h.size)  # not a knob on a tray
+    length = float(np.ptp((points[above] if enough else points) @ horizontal))
     if height >= length:
         return up.copy(), True
     return horizontal, False

@@ -30,7 +30,8 @@ class Contact:
 
     ``observed`` is True for a point of the observed surface (or within 5 mm of one, moved off a
     rim), False for a point on the unseen side of the object: the mirror image of an observed
-    one, or a rim contact moved further down the side under the rim (docs/algorithm.md).
+    one, or a contact on a rim or an upper edge moved further down the side under it
+    (docs/algorithm.md, "Off the rim").
     """
 
     finger: str

@@ -352,3 +352,13 @@ def test_a_skirt_of_mixed_pixels_at_the_foot_does_not_lay_a_figurine_down(rng):
     t = rng.uniform(0, np.pi, 3000)
     can = np.c_[rng.uniform(0, 0.10, 3000), 0.03 * np.cos(t), 0.04 + 0.03 * np.sin(t) - 0.03]
     assert not _resting_axis(can, up)[1]
+
+
+def test_a_knob_on_a_low_tray_does_not_stand_it_up(rng):
+    from geograspevo.features import _resting_axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    tray = np.c_[rng.uniform(0, 0.20, 3000), rng.uniform(0, 0.10, 3000), rng.uniform(0.01, 0.02, 3000)]
+    t = rng.uniform(0, 2 * np.pi, 300)
+    knob = np.c_[0.1 + 0.015 * np.cos(t), 0.05 + 0.015 * np.sin(t), rng.uniform(0.02, 0.06, 300)]  # 5 cm up, 3 cm wide
+    assert not _resting_axis(np.vstack([tray, knob]), up)[1]
