@@ -8,6 +8,7 @@ from geograspevo.candidates import side_candidates
 from geograspevo.features import grasp_frames, object_features
 from geograspevo.gripper import load_gripper
 from geograspevo.params import ObjectParams, RankingWeights
+from geograspevo.collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M
 from geograspevo.ranking import MIN_CONTACT_GAP_M, rank_side, tuple_terms
 
 
@@ -16,15 +17,21 @@ def _object(rng, kind="box"):
     return pts[labels == 1]
 
 
-def _up(rng):
+def _table(rng):
+    """The table's unit normal (towards the camera) and offset: height = p @ n + d."""
     pts, labels = tabletop_scene(rng, objects=())
     table = pts[labels == 0]
     c = table.mean(0)
     n = np.linalg.svd(table - c, full_matrices=False)[2][2]
-    return n if n @ -c > 0 else -n
+    n = n if n @ -c > 0 else -n
+    return n, float(-n @ c)
 
 
-def _brute_force(features, side, gripper, weights, tol):
+def _up(rng):
+    return _table(rng)[0]
+
+
+def _brute_force(features, side, gripper, weights, tol, heights=None):
     """Best tuple per thumb by enumerating every tuple (the definition the DP must match)."""
     w = np.array(weights.as_tuple())
     best = {}
@@ -42,6 +49,12 @@ def _brute_force(features, side, gripper, weights, tol):
                 line = d if len(gripper.fingers) == 1 else perp  # one opposing finger: the hand closes along d itself
                 if abs(line @ features.up) > np.sin(np.radians(10.0)) * np.linalg.norm(line):
                     ok = False
+                if heights is not None:  # each tip's stroke starts clear of the table along that line
+                    radius = 0.5 * gripper.tip_size_m
+                    rise = (CLOSING_STROKE_M + radius) * (line @ features.up) / np.linalg.norm(line)
+                    floor = radius + TABLE_CLEARANCE_M
+                    if heights[t] - rise < floor or heights[f] + rise < floor:
+                        ok = False
                 if not (spec.aperture_lo - tol <= off <= spec.aperture_hi + tol and MIN_CONTACT_GAP_M <= dist <= gripper.max_opening_m and d @ side.closing > 0):
                     ok = False
             for a, b in zip(order, order[1:]):
@@ -56,20 +69,23 @@ def _brute_force(features, side, gripper, weights, tol):
     return best
 
 
+@pytest.mark.parametrize("with_heights", [False, True])
 @pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "paper-4f"])
-def test_dynamic_programme_equals_brute_force(rng, gripper_name):
+def test_dynamic_programme_equals_brute_force(rng, gripper_name, with_heights):
     gripper = load_gripper(gripper_name)
     params = ObjectParams(max_candidates=7 if gripper_name == "paper-4f" else 10)
     cloud = _object(rng, "box")
-    feats = object_features(cloud, _up(rng), gripper.tip_size_mm, params)
+    up, offset = _table(rng)
+    feats = object_features(cloud, up, gripper.tip_size_mm, params)
     frame = grasp_frames(feats, params)[0]
     weights = RankingWeights()
     tol = params.aperture_tolerance_factor * feats.leaf
+    heights = feats.points @ up + offset if with_heights else None
     checked = 0
     for side_index in (0, 1):
         side = side_candidates(feats, frame, gripper, side_index, params)
-        result = rank_side(feats, side, gripper, weights, tol)
-        brute = _brute_force(feats, side, gripper, weights, tol)
+        result = rank_side(feats, side, gripper, weights, tol, heights=heights)
+        brute = _brute_force(feats, side, gripper, weights, tol, heights)
         got = {} if result is None else {int(t): (float(s), tuple(f)) for t, s, f in zip(result.thumb, result.score, result.fingers)}
         assert set(got) == set(brute)
         for t in got:
