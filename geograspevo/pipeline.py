@@ -148,7 +148,6 @@ def _off_the_rim(
     on_rim = facing_up > RIM_NORMAL_UP_COS
     if drop_m <= 0 or not (facing_up > TILTED_UP_SIN).any():  # nothing on a rim or an upper edge
         return positions, np.zeros(on_rim.shape)
-    drop = np.full(on_rim.shape, drop_m)
     if plane is not None and level:
         height = signed_distance(positions, plane)
         floor = 0.5 * tip_size_m + TABLE_CLEARANCE_M + RIM_FLOOR_MARGIN_M
@@ -165,7 +164,7 @@ def _off_the_rim(
         tilt_drop = np.where(tilt_moves, np.maximum(height - tilt_target, 0.0), 0.0)
         drop = np.where(on_rim, rim_drop, np.where(tilted, tilt_drop, 0.0))
     else:
-        drop = np.where(on_rim, drop, 0.0)
+        drop = np.where(on_rim, drop_m, 0.0)
     return positions - drop[..., None] * up, drop
 
 

@@ -53,8 +53,21 @@ def _linearity_term(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, ra
     return 1.0 - np.clip(lateral / max(radius, 1e-9), 0.0, 1.0)
 
 
-def _distance_term(offset: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """r4 for one finger: how far out in its range |offset| is (1 at the range's far end)."""
+def _closing_lines(d: np.ndarray, axis: np.ndarray, one_finger: bool) -> np.ndarray:
+    """Unit lines (..., 3) along which thumb-finger pairs ``d = finger - thumb`` (..., 3) are
+    judged: across the object (the component orthogonal to the spread ``axis``) for spread
+    fingers; with one opposing finger the whole line, which the hand closes along itself
+    (docs/algorithm.md, r1)."""
+    line = d if one_finger else d - (d @ axis)[..., None] * axis
+    return line / np.maximum(np.linalg.norm(line, axis=-1), 1e-12)[..., None]
+
+
+def _distance_term(offset: np.ndarray, spec, n_fingers: int) -> np.ndarray:
+    """r4 for one finger of ``n_fingers``: how far out in its range |offset| is (1 at the range's
+    far end); 1 with one opposing finger, which has nothing to spread (docs/algorithm.md, r4)."""
+    lo, hi = spec.aperture_lo, spec.aperture_hi
+    if n_fingers == 1:
+        return np.ones_like(offset)
     near = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
     far = max(abs(lo), abs(hi))
     if far - near < 1e-12:
@@ -85,16 +98,11 @@ def _pair(
     nt, nf = features.normals[thumb], features.normals[finger]
     d = pf[None, :, :] - pt[:, None, :]
     offset = d @ side.axis
-    perp = d - offset[:, :, None] * side.axis
-    length = np.linalg.norm(perp, axis=2)
-    u = perp / np.maximum(length, 1e-12)[:, :, None]
     dist = np.linalg.norm(d, axis=2)
-    # One opposing finger: the hand closes along the thumb-finger line itself (docs/algorithm.md,
-    # r1), so its antipodality, tilt and stroke are judged on that line.
-    ua = d / np.maximum(dist, 1e-12)[:, :, None] if len(gripper.fingers) == 1 else u
-    anti = 0.5 * (np.clip(-(ua * nt[:, None, :]).sum(2), 0, 1) + np.clip((ua * nf[None, :, :]).sum(2), 0, 1))
+    line = _closing_lines(d, side.axis, len(gripper.fingers) == 1)  # antipodality, tilt and stroke are judged on it
+    anti = 0.5 * (np.clip(-(line * nt[:, None, :]).sum(2), 0, 1) + np.clip((line * nf[None, :, :]).sum(2), 0, 1))
     feasible = (
-        (np.abs(ua @ features.up) <= max_tilt_sin)
+        (np.abs(line @ features.up) <= max_tilt_sin)
         & (offset >= spec.aperture_lo - tol)
         & (offset <= spec.aperture_hi + tol)
         & (dist <= gripper.max_opening_m)
@@ -103,12 +111,10 @@ def _pair(
     )
     if heights is not None:
         radius = 0.5 * gripper.tip_size_m
-        rise = (CLOSING_STROKE_M + radius) * (ua @ features.up)  # (T, C): how much the line rises over a stroke
+        rise = (CLOSING_STROKE_M + radius) * (line @ features.up)  # (T, C): how much the line rises over a stroke
         floor = radius + TABLE_CLEARANCE_M
         feasible &= (heights[thumb][:, None] - rise >= floor) & (heights[finger][None, :] + rise >= floor)
-    # one opposing finger: nothing to spread (docs/algorithm.md, r4)
-    dist_term = np.ones_like(offset) if len(gripper.fingers) == 1 else _distance_term(offset, spec.aperture_lo, spec.aperture_hi)
-    return anti, dist_term, feasible
+    return anti, _distance_term(offset, spec, len(gripper.fingers)), feasible
 
 
 def rank_side(
@@ -197,10 +203,7 @@ def tuple_terms(
     pf, nf = pts[fingers], nrm[fingers]
     d = pf - pt[:, None, :]
     offset = d @ side.axis
-    perp = d - offset[:, :, None] * side.axis
-    u = perp / np.maximum(np.linalg.norm(perp, axis=2), 1e-12)[:, :, None]
-    if n == 1:  # one opposing finger: the whole line, as in _pair
-        u = d / np.maximum(np.linalg.norm(d, axis=2), 1e-12)[:, :, None]
+    u = _closing_lines(d, side.axis, n == 1)
     anti = 0.5 * (np.clip(-(u * nt[:, None, :]).sum(2), 0, 1) + np.clip((u * nf).sum(2), 0, 1))
     r1 = anti.mean(axis=1)
 
@@ -208,11 +211,7 @@ def tuple_terms(
     c_fing = np.stack([_curvature_term(curv[fingers[:, k]], curv[side.fingers[k]]) for k in range(n)], axis=1)
     r2 = (c_thumb + c_fing.sum(axis=1)) / (n + 1)
     r3 = (np.abs(nt @ side.closing) + np.abs(nf @ side.closing).sum(axis=1)) / (n + 1)
-    dist_terms = np.stack(
-        [_distance_term(offset[:, k], gripper.fingers[k].aperture_lo, gripper.fingers[k].aperture_hi) for k in range(n)],
-        axis=1,
-    )
-    r4 = dist_terms.mean(axis=1) if n > 1 else np.ones(g)
+    r4 = np.stack([_distance_term(offset[:, k], gripper.fingers[k], n) for k in range(n)], axis=1).mean(axis=1)
     l_thumb = _linearity_term(pt, side.thumb_line, side.axis, side.radius)
     l_fing = _linearity_term(pf.reshape(-1, 3), side.finger_line, side.axis, side.radius).reshape(g, n)
     r5 = (l_thumb + l_fing.sum(axis=1)) / (n + 1)
