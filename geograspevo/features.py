@@ -93,7 +93,9 @@ class GraspFrame:
     ``outline_mirror[i]`` is NaN when outline point ``i`` is the observed point
     ``cloud[outline[i]]``; otherwise the outline point is that point's mirror image on the unseen
     side, across the plane ``(p - centroid) . closing = outline_mirror[i]`` (see
-    :func:`_hidden_side`), and ``initial_predicted`` says whether an initial point is one.
+    :func:`_hidden_side`). ``outline_drop[i]`` > 0 makes it a copy of that point moved down the
+    axis by that much, on a standing object's unseen wall (:func:`_walls_below`).
+    ``initial_predicted`` says whether an initial point is a completed one.
     """
 
     axis: np.ndarray
@@ -107,6 +109,7 @@ class GraspFrame:
     outline: np.ndarray = None  # (L,) indices into features.cloud of the outline points
     outline_side: np.ndarray = None  # (L,) 0 = side A, 1 = side B
     outline_mirror: np.ndarray = None  # (L,) NaN for observed points, else the mirror plane's offset along closing
+    outline_drop: np.ndarray = None  # (L,) 0 for observed and mirrored points, else how far below its source a wall point is (m)
     initial_predicted: tuple[bool, bool] = (False, False)  # initial point A/B is a completed (mirrored) point
 
 
@@ -378,9 +381,68 @@ def _hidden_side(
     return far, np.unique(slab[candidates[replaced]]), candidates, c
 
 
+WALL_TOP_BAND_SLABS = 2  # wall completion: the top outline is that of the highest slab and the two below it
+
+
+def _walls_below(
+    features: ObjectFeatures, rel: np.ndarray, axis: np.ndarray, closing: np.ndarray, slab: np.ndarray, best: np.ndarray,
+    members: list[np.ndarray], depth: float, step: float, params: ObjectParams,
+) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """Wall completion of a standing object: its top outline copied down its unseen walls.
+
+    Seen over one end (a standing box's end face and its top), the slice at mid-height holds
+    only that end, and its extremes across the box are the end's two vertical edges: every
+    grasp then pinched the box's end, 7 cm from its centre of mass. The top shows the whole
+    footprint, and a standing object is a prism often enough. Each side's outline points
+    (``members``) in the top ``WALL_TOP_BAND_SLABS + 1`` slabs are copied down, half a voxel
+    (``step``) at a time, into every slab more than ``WALL_TOP_BAND_SLABS`` below their own whose
+    extreme towards that side lies within ``depth`` of their slab's (a narrowing or widening
+    section gets few copies, and none where the object is wider or narrower than its top), where
+    a copy lies more than half a voxel from every outline point seen on that side and is hidden
+    from the camera by the observed surface (:func:`_in_shadow`).
+
+    Returns, per side, ``(source cloud indices, drops)`` (a copy is its source moved down
+    ``drop`` along the axis), or None when nothing is completed (a lying object, a cloud not in
+    a camera frame, ``complete_hidden_side`` off).
+    """
+    if not params.complete_hidden_side or not features.upright or abs(axis @ features.up) < 0.999 or not camera_outside(features):
+        return None
+    height = rel @ axis
+    base = float(height.min())
+    top = int(slab.max())
+    out, found = [], False
+    for side in (0, 1):
+        src = members[side][slab[members[side]] >= top - WALL_TOP_BAND_SLABS]
+        n_drops = int(np.floor((float(height[src].max()) - base) / step)) if src.size else 0
+        drops = np.arange(1, n_drops + 1) * step
+        idx, drop = np.repeat(src, drops.size), np.tile(drops, src.size)
+        keep = height[idx] - drop >= base
+        idx, drop = idx[keep], drop[keep]
+        target = np.clip(_slab_ids(np.r_[height, height[idx] - drop], step)[height.size:], 0, best.shape[1] - 1)  # the same grid
+        with np.errstate(invalid="ignore"):  # slabs with no point towards the side have -inf extremes
+            keep = (
+                np.isfinite(best[side][target])
+                & (np.abs(best[side][slab[idx]] - best[side][target]) <= depth)
+                & (slab[idx] - target > WALL_TOP_BAND_SLABS)
+            )
+        idx, drop = idx[keep], drop[keep]
+        if idx.size:
+            pts = features.cloud[idx] - drop[:, None] * axis
+            clear = cKDTree(features.cloud[members[side]]).query(pts, distance_upper_bound=step)[0] > step
+            idx, drop, pts = idx[clear], drop[clear], pts[clear]
+        if idx.size:
+            rep, _ = voxel_representatives(pts, step)
+            idx, drop, pts = idx[rep], drop[rep], pts[rep]
+            ok = _in_shadow(pts, features, _SHADOW_ANGLE_VOXELS * features.leaf / np.linalg.norm(features.centroid), params.shadow_tolerance_m)
+            idx, drop = idx[ok], drop[ok]
+        found |= bool(idx.size)
+        out.append((idx, drop))
+    return out if found else None
+
+
 def _outline(
     features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, depth: float, params: ObjectParams
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Outline points of the cluster on both sides of ``closing``.
 
     The cluster is cut into slabs half a voxel thick along ``axis``; in each slab the points
@@ -389,10 +451,12 @@ def _outline(
     meets the surface where its normal lies along the closing line (the support point of a
     convex section), whatever the normals estimated from one view say. On the side facing away
     from the camera, slabs whose far side is unseen take the mirror images of the near side's
-    outline instead (:func:`_hidden_side`).
+    outline instead (:func:`_hidden_side`); a standing object's unseen walls get copies of its
+    top outline (:func:`_walls_below`).
 
-    Returns indices into ``features.cloud``, their side (0 = A, the low end of ``closing``) and
-    their mirror plane offsets (NaN for observed points).
+    Returns indices into ``features.cloud``, their side (0 = A, the low end of ``closing``),
+    their mirror plane offsets (NaN for observed points) and their drops (0 except for wall
+    copies: the source point moved this far down the axis).
     """
     step = 0.5 * features.leaf
     rel = features.cloud - features.centroid
@@ -404,6 +468,7 @@ def _outline(
         reach = sign * (rel @ closing)
         np.maximum.at(best[side], slab, reach)
         members.append(np.flatnonzero(reach >= best[side][slab] - depth))
+    walls = _walls_below(features, rel, axis, closing, slab, best, members, depth, step, params)
     mirror = [np.full(m.size, np.nan) for m in members]
     hidden = _hidden_side(features, rel, closing, slab, best, members, depth, params)
     if hidden is not None:
@@ -411,7 +476,7 @@ def _outline(
         keep = ~np.isin(slab[members[far]], done)
         members[far] = np.r_[members[far][keep], mirrored_idx]
         mirror[far] = np.r_[mirror[far][keep], offsets]
-    out_idx, out_side, out_mirror = [], [], []
+    out_idx, out_side, out_mirror, out_drop = [], [], [], []
     for side in (0, 1):
         pts = features.cloud[members[side]]
         mirrored = np.isfinite(mirror[side])
@@ -422,7 +487,16 @@ def _outline(
         out_idx.append(members[side][rep])
         out_side.append(np.full(rep.size, side, dtype=np.int64))
         out_mirror.append(mirror[side][rep])
-    return np.concatenate(out_idx), np.concatenate(out_side), np.concatenate(out_mirror)
+        out_drop.append(np.zeros(rep.size))
+        if walls is not None and walls[side][0].size:
+            w_idx, w_drop = walls[side]
+            w_pts = features.cloud[w_idx] - w_drop[:, None] * axis
+            clear = cKDTree(pts[rep]).query(w_pts, distance_upper_bound=step)[0] > step  # not where the mirror put points
+            out_idx.append(w_idx[clear])
+            out_side.append(np.full(int(clear.sum()), side, dtype=np.int64))
+            out_mirror.append(np.full(int(clear.sum()), np.nan))
+            out_drop.append(w_drop[clear])
+    return np.concatenate(out_idx), np.concatenate(out_side), np.concatenate(out_mirror), np.concatenate(out_drop)
 
 
 def _mirror_points(features: ObjectFeatures, closing: np.ndarray, index: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -432,13 +506,20 @@ def _mirror_points(features: ObjectFeatures, closing: np.ndarray, index: np.ndar
     return p + np.outer(2.0 * (offsets - s), closing)
 
 
+def _drops(frame: GraspFrame) -> np.ndarray:
+    return frame.outline_drop if frame.outline_drop is not None else np.zeros(frame.outline.size)
+
+
 def outline_points(features: ObjectFeatures, frame: GraspFrame) -> tuple[np.ndarray, np.ndarray]:
-    """The frame's outline points, (L, 3), mirror images where completed, and (L,) bool: completed."""
-    predicted = np.isfinite(frame.outline_mirror) if frame.outline_mirror is not None else np.zeros(frame.outline.size, dtype=bool)
+    """The frame's outline points, (L, 3), mirror images and wall copies where completed, and
+    (L,) bool: completed."""
+    mirrored = np.isfinite(frame.outline_mirror) if frame.outline_mirror is not None else np.zeros(frame.outline.size, dtype=bool)
+    drop = _drops(frame)
     points = features.cloud[frame.outline].copy()
-    if predicted.any():
-        points[predicted] = _mirror_points(features, frame.closing, frame.outline[predicted], frame.outline_mirror[predicted])
-    return points, predicted
+    if mirrored.any():
+        points[mirrored] = _mirror_points(features, frame.closing, frame.outline[mirrored], frame.outline_mirror[mirrored])
+    points -= drop[:, None] * frame.axis
+    return points, mirrored | (drop > 0)
 
 
 def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> tuple[ObjectFeatures, np.ndarray]:
@@ -450,9 +531,19 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     source = features.cloud[frame.outline]
     support = _normal_support(features.cloud, radius, features.cache)
     normals, curvature = _normals(source, support, radius, features.centroid, _extent(features.points, features.centroid))
-    if predicted.any():  # a mirror image's normal is its source's, mirrored
+    mirrored = np.isfinite(frame.outline_mirror) if frame.outline_mirror is not None else np.zeros(frame.outline.size, dtype=bool)
+    if mirrored.any():  # a mirror image's normal is its source's, mirrored
         u = frame.closing
-        normals[predicted] -= 2.0 * np.outer(normals[predicted] @ u, u)
+        normals[mirrored] -= 2.0 * np.outer(normals[mirrored] @ u, u)
+    walls = _drops(frame) > 0
+    if walls.any():  # a wall copy of a top edge point: the edge normal's part across the axis, facing out
+        a = frame.axis
+        n = normals[walls] - np.outer(normals[walls] @ a, a)
+        out = np.where(frame.outline_side[walls] == 1, 1.0, -1.0)[:, None] * frame.closing
+        norm = np.linalg.norm(n, axis=1)
+        n = np.where((norm > 0.3)[:, None], n / np.maximum(norm, 1e-12)[:, None], out)
+        normals[walls] = n
+        curvature[walls] = float(np.median(features.curvature))
     points = np.vstack([features.points, extra])
     side = np.r_[np.full(features.n_voxels, -1, dtype=np.int64), frame.outline_side]
     augmented = dataclasses.replace(
@@ -556,6 +647,41 @@ def _level_completed(
     return out, predicted
 
 
+FACE_MIN_SPAN_TIPS = 2.0  # both sides' near-extreme points sharing this many tip sizes across are flat faces
+
+
+def _face_middles(
+    features: ObjectFeatures, pools: list[np.ndarray], closing: np.ndarray, lateral: np.ndarray, initial: np.ndarray, depth: float
+) -> np.ndarray | None:
+    """Initial points moved, together, to the middle of the flat faces both lie on, or None.
+
+    On a flat face every point within ``depth`` of the extreme is one, and the robust extreme
+    is the end of the face that the closing line's last degree favours (a standing box's
+    corner). Of each side's ``pools`` points within ``depth`` of its initial point's reach and
+    half a voxel of its height, the span along ``lateral`` is taken; when the spans of both
+    sides share at least ``FACE_MIN_SPAN_TIPS`` tip sizes, each side takes its point nearest
+    the middle of the shared span, so that the line between them stays across the faces.
+    """
+    c = features.centroid
+    near, lats = [], []
+    for j, sign in ((0, -1.0), (1, 1.0)):
+        pool = pools[j]
+        reach = sign * ((pool - c) @ closing)
+        r0 = sign * ((initial[j] - c) @ closing)
+        height = (pool - initial[j]) @ features.up
+        idx = np.flatnonzero((np.abs(reach - r0) <= depth) & (np.abs(height) <= 0.5 * features.leaf))
+        if idx.size < 2:
+            return None
+        near.append(idx)
+        lats.append(pool[idx] @ lateral)
+    lo = max(float(lat.min()) for lat in lats)
+    hi = min(float(lat.max()) for lat in lats)
+    if hi - lo < FACE_MIN_SPAN_TIPS * 2.0 * features.leaf:
+        return None
+    target = 0.5 * (lo + hi)
+    return np.array([pools[j][near[j][int(np.argmin(np.abs(lats[j] - target)))]] for j in (0, 1)])
+
+
 def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams) -> GraspFrame | None:
     slice_width, outline_depth = params.slice_width, params.outline_depth_m
     closing = unit(closing - (closing @ axis) * axis)
@@ -586,7 +712,7 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     )
     initial = features.cloud[[ia, ib]]
     _, initial_voxel = features.tree.query(initial)
-    outline, outline_side, outline_mirror = _outline(features, axis, closing, outline_depth, params)
+    outline, outline_side, outline_mirror, outline_drop = _outline(features, axis, closing, outline_depth, params)
     predicted = [False, False]
     completed = np.flatnonzero(np.isfinite(outline_mirror))
     if completed.size:  # the unseen side's initial point: the completed outline's extreme in the slice
@@ -606,6 +732,20 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
             if levelled is not None:
                 initial, predicted = levelled
                 initial_voxel = features.tree.query(initial)[1]
+    walls = np.flatnonzero(outline_drop > 0)
+    if walls.size:  # the initial points move along a flat face the wall completion extends
+        w_pts = features.cloud[outline[walls]] - outline_drop[walls][:, None] * axis
+        middle = 0.5 * (along_raw.min() + along_raw.max())
+        w_in = np.abs((w_pts - features.centroid) @ axis - middle) <= slice_width
+        lateral = unit(approach)
+        pools = [np.vstack([features.cloud[slab], w_pts[w_in & (outline_side[walls] == j)]]) for j in (0, 1)]
+        # the copies lie within depth of their top slab's extreme, which lies within depth of this slab's
+        moved = _face_middles(features, pools, closing, lateral, initial, 2.0 * outline_depth)
+        if moved is not None:
+            observed = features.cloud[slab]
+            initial = moved
+            predicted = [not bool(np.any(np.all(observed == p, axis=1))) for p in moved]
+            initial_voxel = features.tree.query(initial)[1]
     width = float((initial[1] - initial[0]) @ closing)
     return GraspFrame(
         axis=axis,
@@ -619,6 +759,7 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
         outline=outline,
         outline_side=outline_side,
         outline_mirror=outline_mirror,
+        outline_drop=outline_drop,
         initial_predicted=(predicted[0], predicted[1]),
     )
 
@@ -656,8 +797,10 @@ def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:
         closings = [(a, primary), (primary, a)]
     else:
         footprint, fill = _footprint_axes(features.cloud, up)
-        footprint = [c for c in footprint if abs(c @ primary) <= 0.999]
-        ordered = footprint + [primary] if fill >= BOX_FOOTPRINT_FILL else [primary] + footprint
+        if fill >= BOX_FOOTPRINT_FILL:  # a box: its sides, narrowest first, then across the line of sight unless that is one
+            ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
+        else:
+            ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
         closings = [(a, c) for c in ordered]
     return closings
 
@@ -675,7 +818,7 @@ def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
 def observed_frame(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
     """``frame`` rebuilt without the hidden-side completion (its outline and initial points from
     the observed points only), or None when it had nothing completed."""
-    if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any():
+    if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any() and not (_drops(frame) > 0).any():
         return None
     return _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False))
 

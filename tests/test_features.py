@@ -75,6 +75,17 @@ def _view_from(table_points: np.ndarray, target: np.ndarray, azimuth: float, ele
     return (table_points - eye) @ rot.T, rot @ np.array([0.0, 0.0, 1.0])
 
 
+def _to_table(cam: np.ndarray, target: np.ndarray, azimuth: float, elevation: float, distance: float = 0.7) -> np.ndarray:
+    """The inverse of :func:`_view_from`: table-frame coordinates of camera-frame points."""
+    direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    eye = target + distance * direction
+    z = -direction
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    rot = np.stack([x, np.cross(z, x), z])
+    return cam @ rot + eye
+
+
 def _visible_cylinder(rng, elevation_deg: float, r=0.03, length=0.16, spacing=0.0015):
     """A can lying along x on z = 0, seen from the -y side at the given elevation: (camera points, up, R)."""
     theta = np.arange(0.0, 2 * np.pi, spacing / r)
@@ -362,3 +373,106 @@ def test_a_knob_on_a_low_tray_does_not_stand_it_up(rng):
     t = rng.uniform(0, 2 * np.pi, 300)
     knob = np.c_[0.1 + 0.015 * np.cos(t), 0.05 + 0.015 * np.sin(t), rng.uniform(0.02, 0.06, 300)]  # 5 cm up, 3 cm wide
     assert not _resting_axis(np.vstack([tray, knob]), up)[1]
+
+
+def _standing_box_seen_over_its_end(rng, elevation_deg=40.0, yaw_deg=0.0):
+    """A 16 x 7 x 21 cm box standing on its small face, its long side along x (turned by
+    ``yaw_deg``), seen from the -x end at ``elevation_deg``: the end face and the top only.
+    Returns camera points, the table normal, the camera rotation and eye (table frame)."""
+    length, w, h, step = 0.16, 0.07, 0.21, 0.0015
+    y, z = np.meshgrid(np.arange(-w / 2, w / 2, step), np.arange(0.0, h, step))
+    end = np.stack([np.full(y.size, -length / 2), y.ravel(), z.ravel()], 1)
+    x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2, w / 2, step))
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
+    table = np.r_[end, top]
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    table = table @ yaw.T + rng.normal(scale=0.0005, size=table.shape)
+    elev, azim = np.radians(elevation_deg), np.pi + np.radians(yaw_deg)
+    direction = np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
+    target = np.array([0.0, 0.0, h / 2])
+    eye = target + 0.7 * direction
+    cam, up = _view_from(table, target, azim, elev)
+    zc = -direction
+    xc = np.cross(zc, [0.0, 0.0, 1.0])
+    xc /= np.linalg.norm(xc)
+    rot = np.stack([xc, np.cross(zc, xc), zc])
+    return cam, up, rot, eye, yaw
+
+
+def test_a_standing_box_seen_over_its_end_is_grasped_across_its_middle(rng):
+    # The slice at mid-height holds only the end face, whose vertical edges are the extremes
+    # across the box: without the wall completion every grasp pinched the box's end, 7 cm from
+    # its centre of mass. The top shows the whole footprint; its long edges, copied down the
+    # unseen walls, give the initial points at the middle of the walls.
+    from geograspevo.features import outline_points
+    from geograspevo.params import ObjectParams
+
+    for yaw in (0.0, 25.0):
+        cam, up, rot, eye, turn = _standing_box_seen_over_its_end(rng, yaw_deg=yaw)
+        feats = object_features(cam, up, tip_size_mm=20)
+        assert feats.upright
+        primary = grasp_frames(feats)[0]
+        across = turn @ np.array([0.0, 1.0, 0.0])
+        along = turn @ np.array([1.0, 0.0, 0.0])
+        assert abs((rot.T @ primary.closing) @ across) > 0.99  # across the 7 cm thickness
+        assert abs(primary.width - 0.07) < 0.006
+        initial = primary.initial @ rot + eye  # table frame
+        assert np.all(np.abs(initial @ along) < 0.025), initial @ along  # the middle, not the end at -8 cm
+        assert np.all(np.abs(initial[:, 2] - 0.105) < 0.015)
+        assert primary.initial_predicted == (True, True)
+        pts, predicted = outline_points(feats, primary)
+        walls = primary.outline_drop > 0
+        assert walls.any() and np.all(predicted[walls])
+        low = (pts[walls] @ rot + eye)[:, 2]
+        assert low.min() < 0.03  # copied down to the foot of the walls
+        for side in (0, 1):  # both long walls, from end to end
+            reach = (pts[walls & (primary.outline_side == side)] @ rot + eye) @ along
+            assert reach.min() < -0.05 and reach.max() > 0.05
+        # Without completion the grasp stays at the end
+        seen = grasp_frames(feats, ObjectParams(complete_hidden_side=False))[0]
+        assert np.all((seen.initial @ rot + eye) @ along < -0.06)
+        assert not (seen.outline_drop > 0).any()
+
+
+def test_wall_copies_agree_with_what_a_widening_object_shows(rng):
+    # A frustum 9 cm across at its top and 5 cm at its foot (a vase, a bowl's outside), 10 cm
+    # high, seen from above: a copy of its top outline goes only where the seen extreme along
+    # the closing line agrees with its source's, so the few made lie within twice the outline
+    # depth of the view along that line, and within the slope times their drop of the wall.
+    r_top, r_foot, h, step = 0.045, 0.025, 0.10, 0.0015
+    t, z = np.meshgrid(np.arange(0.0, 2 * np.pi, step / r_foot), np.arange(0.0, h, step))
+    r = r_foot + (r_top - r_foot) * z.ravel() / h
+    side = np.stack([r * np.cos(t.ravel()), r * np.sin(t.ravel()), z.ravel()], 1)
+    x, y = np.meshgrid(np.arange(-r_top, r_top, step), np.arange(-r_top, r_top, step))
+    keep = x.ravel() ** 2 + y.ravel() ** 2 <= r_top**2
+    top = np.stack([x.ravel()[keep], y.ravel()[keep], np.full(keep.sum(), h)], 1)
+    elev = np.radians(45.0)
+    eye_dir = np.array([0.0, -np.cos(elev), np.sin(elev)])
+    normal = np.stack([np.cos(t.ravel()), np.sin(t.ravel()), np.full(t.size, -(r_top - r_foot) / h)], 1)
+    seen = (normal @ eye_dir) > 0.05
+    table = np.r_[side[seen], top] + rng.normal(scale=0.0005, size=(int(seen.sum()) + top.shape[0], 3))
+    cam, up = _view_from(table, np.array([0.0, 0.0, h / 2]), -np.pi / 2, elev)
+    feats = object_features(cam, up, tip_size_mm=20)
+    assert feats.upright
+    from geograspevo.features import outline_points
+
+    target = np.array([0.0, 0.0, h / 2])
+    copies = 0
+    for frame in grasp_frames(feats):
+        walls = frame.outline_drop > 0
+        assert not walls[frame.outline_side < 0].any()
+        pts = outline_points(feats, frame)[0]
+        for side, sign in ((0, -1.0), (1, 1.0)):
+            mine = walls & (frame.outline_side == side)
+            copies += int(mine.sum())
+            for q in pts[mine]:
+                level = np.abs((cam - q) @ up) <= 0.0025  # the seen points at the copy's height
+                seen = (sign * ((cam[level] - feats.centroid) @ frame.closing)).max()
+                # within depth of its source slab's extreme, which lies within depth of this one's
+                assert abs(sign * ((q - feats.centroid) @ frame.closing) - seen) < 2 * 0.003 + 0.001
+        if walls.any():
+            t = _to_table(pts[walls], target, -np.pi / 2, elev)
+            outside = np.linalg.norm(t[:, :2], axis=1) - (r_foot + (r_top - r_foot) * t[:, 2] / h)
+            assert np.all(np.abs(outside) < 0.2 * (h - t[:, 2]) + 0.002)
+    assert copies < 20  # a box's walls take hundreds
