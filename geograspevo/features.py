@@ -94,7 +94,10 @@ class GraspFrame:
     ``cloud[outline[i]]``; otherwise the outline point is that point's mirror image on the unseen
     side, across the plane ``(p - centroid) . closing = outline_mirror[i]`` (see
     :func:`_hidden_side`). ``outline_drop[i]`` > 0 makes it a copy of that point moved down the
-    axis by that much, on a standing object's unseen wall (:func:`_walls_below`).
+    axis by that much, on a standing object's unseen wall (:func:`_walls_below`). A finite
+    ``outline_equator[i]`` puts it on a lying round object's widest line instead (``equator``:
+    a point of its axis and its radius), that far from the axis along ``closing``, at the
+    source's position along the axis (:func:`_round_sides`).
     ``initial_predicted`` says whether an initial point is a completed one.
     """
 
@@ -110,6 +113,8 @@ class GraspFrame:
     outline_side: np.ndarray = None  # (L,) 0 = side A, 1 = side B
     outline_mirror: np.ndarray = None  # (L,) NaN for observed points, else the mirror plane's offset along closing
     outline_drop: np.ndarray = None  # (L,) 0 for observed and mirrored points, else how far below its source a wall point is (m)
+    outline_equator: np.ndarray = None  # (L,) NaN, else the distance from the axis of a point on a round section's widest line
+    equator: tuple[np.ndarray, float] | None = None  # a lying round object's axis point (3,) and radius (m)
     initial_predicted: tuple[bool, bool] = (False, False)  # initial point A/B is a completed (mirrored) point
 
 
@@ -440,9 +445,69 @@ def _walls_below(
     return out if found else None
 
 
+EQUATOR_MIN_POINTS = 30  # a widest line is fitted to a grasping slice of at least this many points
+
+
+def _round_sides(
+    features: ObjectFeatures, rel: np.ndarray, axis: np.ndarray, closing: np.ndarray, slab: np.ndarray,
+    members: list[np.ndarray], depth: float, slice_mask: np.ndarray,
+) -> tuple[np.ndarray, float, list[tuple[np.ndarray, np.ndarray]]] | None:
+    """The widest line of a lying round object, where one view does not reach it.
+
+    Seen from high above, a lying can shows its sides only down to where the grazing rays
+    drop out, above its widest line: the extremes along the closing line lie where the
+    surface faces up by 20 to 30 degrees, and a squeeze there presses the can down, out of
+    the hand. When the grasping slice (``slice_mask``), seen along the axis, lies on a circle
+    (RMS residual at most ``ROUND_RMS_SHARE`` of its radius or ``ROUND_RMS_FLOOR_M``, over at
+    least ``ROUND_MIN_ARC_DEG``) and the whole cloud is a straight cylinder
+    (:func:`_straight_round`), each slab whose extreme towards a side lies within ``2 depth`` of
+    the circle (not a bottle's neck) and more than ``2 depth`` above or below its centre gets
+    one point at the centre's height, as far out along
+    the closing line as the circle or that extreme reaches, whichever is further (a fitted
+    radius errs low by a few millimetres under the sensor's noise). A circle wider than the
+    slice's seen width by more than ``4 depth`` is not the section's: an oval's top arc fits a
+    wider circle (a lying mustard bottle), and its widest line would exceed the opening.
+
+    Returns the circle's centre (a point on the axis, camera frame), its radius and, per side,
+    ``(cloud indices of those slabs' extreme points, their distances from the axis along the
+    closing line)``; None when nothing is added.
+    """
+    if features.upright or abs(axis @ features.up) > 0.1 or abs(closing @ features.up) > 0.1 or not camera_outside(features):
+        return None
+    sl = rel[slice_mask]
+    if sl.shape[0] < EQUATOR_MIN_POINTS or not _straight_round(rel, axis):
+        return None
+    vertical = unit(features.up - (features.up @ axis) * axis - (features.up @ closing) * closing)
+    xy = np.c_[sl @ closing, sl @ vertical]
+    centre, r, rms = fit_circle(xy)
+    if r <= 0 or rms > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
+        return None
+    angle = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    if np.degrees(2.0 * np.pi - float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())) < ROUND_MIN_ARC_DEG:
+        return None
+    seen_width = float(np.ptp(xy[:, 0]))
+    if 2.0 * r > seen_width + 4.0 * depth:  # not this circle: an oval's top arc fits a wider one (a lying bottle)
+        return None
+    c0 = features.centroid + centre[0] * closing + centre[1] * vertical
+    out, found = [], False
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        m = members[side]
+        reach = sign * ((rel[m] - (c0 - features.centroid)) @ closing)  # from the axis, towards the side
+        order = np.lexsort((-reach, slab[m]))
+        first = np.r_[True, np.diff(slab[m][order]) != 0] if order.size else np.zeros(0, dtype=bool)
+        pick, pick_reach = m[order][first], reach[order][first]  # each slab's extreme
+        q = features.cloud[pick] - c0
+        on_circle = np.abs(np.hypot(q @ closing, q @ vertical) - r) <= 2.0 * depth  # not a neck's or a cap's slab
+        off = on_circle & (np.abs(q @ vertical) > 2.0 * depth)
+        pick, pick_reach = pick[off], np.maximum(pick_reach[off], r)
+        found |= bool(pick.size)
+        out.append((pick, pick_reach))
+    return (c0, float(r), out) if found else None
+
+
 def _outline(
-    features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, depth: float, params: ObjectParams
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, depth: float, params: ObjectParams, slice_mask: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, float] | None]:
     """Outline points of the cluster on both sides of ``closing``.
 
     The cluster is cut into slabs half a voxel thick along ``axis``; in each slab the points
@@ -452,11 +517,14 @@ def _outline(
     convex section), whatever the normals estimated from one view say. On the side facing away
     from the camera, slabs whose far side is unseen take the mirror images of the near side's
     outline instead (:func:`_hidden_side`); a standing object's unseen walls get copies of its
-    top outline (:func:`_walls_below`).
+    top outline (:func:`_walls_below`); a lying round object seen from above gets points on its
+    widest line (:func:`_round_sides`, only with ``slice_mask``, the grasping slice).
 
     Returns indices into ``features.cloud``, their side (0 = A, the low end of ``closing``),
-    their mirror plane offsets (NaN for observed points) and their drops (0 except for wall
-    copies: the source point moved this far down the axis).
+    their mirror plane offsets (NaN for observed points), their drops (0 except for wall
+    copies: the source point moved this far down the axis), their distances from a round
+    section's axis (NaN except for widest-line points, :func:`_round_sides`) and that section's
+    axis point and radius, or None.
     """
     step = 0.5 * features.leaf
     rel = features.cloud - features.centroid
@@ -469,6 +537,7 @@ def _outline(
         np.maximum.at(best[side], slab, reach)
         members.append(np.flatnonzero(reach >= best[side][slab] - depth))
     walls = _walls_below(features, rel, axis, closing, slab, best, members, depth, step, params)
+    equator = _round_sides(features, rel, axis, closing, slab, members, depth, slice_mask) if params.complete_hidden_side and slice_mask is not None else None
     mirror = [np.full(m.size, np.nan) for m in members]
     hidden = _hidden_side(features, rel, closing, slab, best, members, depth, params)
     if hidden is not None:
@@ -496,7 +565,19 @@ def _outline(
             out_side.append(np.full(int(clear.sum()), side, dtype=np.int64))
             out_mirror.append(np.full(int(clear.sum()), np.nan))
             out_drop.append(w_drop[clear])
-    return np.concatenate(out_idx), np.concatenate(out_side), np.concatenate(out_mirror), np.concatenate(out_drop)
+    out_equator = [np.full(a.size, np.nan) for a in out_idx]
+    if equator is not None:
+        for side in (0, 1):
+            e_idx, e_reach = equator[2][side]
+            out_idx.append(e_idx)
+            out_side.append(np.full(e_idx.size, side, dtype=np.int64))
+            out_mirror.append(np.full(e_idx.size, np.nan))
+            out_drop.append(np.zeros(e_idx.size))
+            out_equator.append(e_reach)
+    return (
+        np.concatenate(out_idx), np.concatenate(out_side), np.concatenate(out_mirror), np.concatenate(out_drop),
+        np.concatenate(out_equator), (None if equator is None else equator[:2]),
+    )
 
 
 def _mirror_points(features: ObjectFeatures, closing: np.ndarray, index: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -510,16 +591,32 @@ def _drops(frame: GraspFrame) -> np.ndarray:
     return frame.outline_drop if frame.outline_drop is not None else np.zeros(frame.outline.size)
 
 
+def _on_equator(frame: GraspFrame) -> np.ndarray:
+    return np.isfinite(frame.outline_equator) if frame.outline_equator is not None else np.zeros(frame.outline.size, dtype=bool)
+
+
+def _equator_points(c0: np.ndarray, axis: np.ndarray, closing: np.ndarray, sources: np.ndarray, sides: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Points on the widest line of a round section with axis ``c0 + t axis``, ``reach`` out
+    from the axis along ``closing`` towards each side (0: -closing), where ``sources`` lie
+    along the axis."""
+    along = (sources - c0) @ axis
+    sign = np.where(sides == 1, 1.0, -1.0)
+    return c0 + np.outer(along, axis) + np.outer(sign * reach, closing)
+
+
 def outline_points(features: ObjectFeatures, frame: GraspFrame) -> tuple[np.ndarray, np.ndarray]:
-    """The frame's outline points, (L, 3), mirror images and wall copies where completed, and
-    (L,) bool: completed."""
+    """The frame's outline points, (L, 3), mirror images, wall copies and widest-line points
+    where completed, and (L,) bool: completed."""
     mirrored = np.isfinite(frame.outline_mirror) if frame.outline_mirror is not None else np.zeros(frame.outline.size, dtype=bool)
     drop = _drops(frame)
     points = features.cloud[frame.outline].copy()
     if mirrored.any():
         points[mirrored] = _mirror_points(features, frame.closing, frame.outline[mirrored], frame.outline_mirror[mirrored])
     points -= drop[:, None] * frame.axis
-    return points, mirrored | (drop > 0)
+    eq = _on_equator(frame)
+    if eq.any():
+        points[eq] = _equator_points(frame.equator[0], frame.axis, frame.closing, points[eq], frame.outline_side[eq], frame.outline_equator[eq])
+    return points, mirrored | (drop > 0) | eq
 
 
 def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> tuple[ObjectFeatures, np.ndarray]:
@@ -544,6 +641,10 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
         n = np.where((norm > 0.3)[:, None], n / np.maximum(norm, 1e-12)[:, None], out)
         normals[walls] = n
         curvature[walls] = float(np.median(features.curvature))
+    eq = _on_equator(frame)
+    if eq.any():  # on the widest line the surface faces along the closing line
+        normals[eq] = np.where(frame.outline_side[eq] == 1, 1.0, -1.0)[:, None] * frame.closing
+        curvature[eq] = float(np.median(features.curvature))
     points = np.vstack([features.points, extra])
     side = np.r_[np.full(features.n_voxels, -1, dtype=np.int64), frame.outline_side]
     augmented = dataclasses.replace(
@@ -712,7 +813,7 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     )
     initial = features.cloud[[ia, ib]]
     _, initial_voxel = features.tree.query(initial)
-    outline, outline_side, outline_mirror, outline_drop = _outline(features, axis, closing, outline_depth, params)
+    outline, outline_side, outline_mirror, outline_drop, outline_equator, equator = _outline(features, axis, closing, outline_depth, params, mask)
     predicted = [False, False]
     completed = np.flatnonzero(np.isfinite(outline_mirror))
     if completed.size:  # the unseen side's initial point: the completed outline's extreme in the slice
@@ -746,6 +847,20 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
             initial = moved
             predicted = [not bool(np.any(np.all(observed == p, axis=1))) for p in moved]
             initial_voxel = features.tree.query(initial)[1]
+    if equator is not None:  # an initial point off a round section's widest line moves onto it
+        c0 = equator[0]
+        middle = 0.5 * (along_raw.min() + along_raw.max())
+        eq = np.flatnonzero(np.isfinite(outline_equator))
+        e_pts = _equator_points(c0, axis, closing, features.cloud[outline[eq]], outline_side[eq], outline_equator[eq])
+        for j in (0, 1):
+            mine = e_pts[outline_side[eq] == j]
+            if mine.shape[0] == 0 or abs((initial[j] - c0) @ features.up) <= 2.0 * outline_depth:
+                continue
+            k = int(np.argmin(np.abs((mine - features.centroid) @ axis - middle)))
+            initial = initial.copy()
+            initial[j] = mine[k]
+            predicted[j] = True
+        initial_voxel = features.tree.query(initial)[1]
     width = float((initial[1] - initial[0]) @ closing)
     return GraspFrame(
         axis=axis,
@@ -760,6 +875,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
         outline_side=outline_side,
         outline_mirror=outline_mirror,
         outline_drop=outline_drop,
+        outline_equator=outline_equator,
+        equator=equator,
         initial_predicted=(predicted[0], predicted[1]),
     )
 
@@ -818,7 +935,7 @@ def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
 def observed_frame(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
     """``frame`` rebuilt without the hidden-side completion (its outline and initial points from
     the observed points only), or None when it had nothing completed."""
-    if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any() and not (_drops(frame) > 0).any():
+    if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any() and not (_drops(frame) > 0).any() and not _on_equator(frame).any():
         return None
     return _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False))
 

@@ -30,8 +30,8 @@ class Contact:
 
     ``observed`` is True for a point of the observed surface (or within 5 mm of one, moved off a
     rim), False for a point on the unseen side of the object: the mirror image of an observed
-    one, a copy of a standing object's top edge down its unseen wall (docs/algorithm.md, 4a),
-    or a contact on a rim or an upper edge moved further down the side under it
+    one, a copy of a standing object's top edge down its unseen wall, a point on a lying round
+    object's unseen widest line (docs/algorithm.md, 4a), or a contact on a rim or an upper edge moved further down the side under it
     (docs/algorithm.md, "Off the rim").
     """
 

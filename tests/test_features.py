@@ -88,16 +88,8 @@ def _to_table(cam: np.ndarray, target: np.ndarray, azimuth: float, elevation: fl
 
 def _visible_cylinder(rng, elevation_deg: float, r=0.03, length=0.16, spacing=0.0015):
     """A can lying along x on z = 0, seen from the -y side at the given elevation: (camera points, up, R)."""
-    theta = np.arange(0.0, 2 * np.pi, spacing / r)
-    s = np.arange(-length / 2, length / 2, spacing)
-    t, ss = np.meshgrid(theta, s)
-    pts = np.stack([ss.ravel(), r * np.cos(t.ravel()), r + r * np.sin(t.ravel())], 1)
-    normals = np.stack([np.zeros(t.size), np.cos(t.ravel()), np.sin(t.ravel())], 1)
-    elev, azim = np.radians(elevation_deg), np.radians(-90.0)
-    eye = np.array([0, 0, r]) + 0.7 * np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
-    seen = ((eye - pts) * normals).sum(1) > 0.05 * np.linalg.norm(eye - pts, axis=1)  # convex: back faces are hidden
-    cam, up = _view_from(pts[seen], np.array([0, 0, r]), azim, elev)
-    return cam + rng.normal(scale=0.0003, size=cam.shape), up, r
+    cam, up, _, _ = _can_from_above(rng, elevation_deg, r=r, length=length, dropout_cos=0.05, spacing=spacing, noise=0.0003)
+    return cam, up, r
 
 
 def test_hidden_side_is_completed_at_the_equator_behind_the_observed_surface(rng):
@@ -476,3 +468,105 @@ def test_wall_copies_agree_with_what_a_widening_object_shows(rng):
             outside = np.linalg.norm(t[:, :2], axis=1) - (r_foot + (r_top - r_foot) * t[:, 2] / h)
             assert np.all(np.abs(outside) < 0.2 * (h - t[:, 2]) + 0.002)
     assert copies < 20  # a box's walls take hundreds
+
+
+def _can_from_above(rng, elevation_deg: float, r=0.033, length=0.1, dropout_cos=0.5, spacing=0.0015, noise=0.0005):
+    """A can lying along x on z = 0, seen from the -y side at ``elevation_deg``; rays meeting its
+    wall at more than ``acos(dropout_cos)`` incidence return nothing (the sensor's grazing
+    dropout), with Gaussian noise of ``noise`` m. Returns camera points, the table normal and
+    the camera rotation and eye."""
+    theta = np.arange(0.0, 2 * np.pi, spacing / r)
+    s = np.arange(-length / 2, length / 2, spacing)
+    t, ss = np.meshgrid(theta, s)
+    pts = np.stack([ss.ravel(), r * np.cos(t.ravel()), r + r * np.sin(t.ravel())], 1)
+    normals = np.stack([np.zeros(t.size), np.cos(t.ravel()), np.sin(t.ravel())], 1)
+    elev, azim = np.radians(elevation_deg), np.radians(-90.0)
+    target = np.array([0.0, 0.0, r])
+    direction = np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
+    eye = target + 0.7 * direction
+    sight = eye - pts
+    seen = (sight * normals).sum(1) > dropout_cos * np.linalg.norm(sight, axis=1)
+    cam, up = _view_from(pts[seen], target, azim, elev)
+    z = -direction
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    rot = np.stack([x, np.cross(z, x), z])
+    return cam + rng.normal(scale=noise, size=cam.shape), up, rot, eye
+
+
+def test_a_lying_can_seen_from_above_is_closed_on_its_widest_line(rng):
+    # From 80 degrees up, with the grazing rays dropped, both sides of the can are seen only
+    # above its widest line: the slice's extremes lie 10 to 20 mm above the axis, where the
+    # wall faces up and a squeeze presses the can down out of the hand. The circle through the
+    # slice gives the widest line; both initial points move onto it.
+    from geograspevo.features import outline_points
+    from geograspevo.params import ObjectParams
+
+    r = 0.033
+    cam, up, rot, eye = _can_from_above(rng, 80.0, r=r)
+    feats = object_features(cam, up, tip_size_mm=20)
+    assert not feats.upright
+    seen = grasp_frames(feats, ObjectParams(complete_hidden_side=False))[0]
+    assert np.all((seen.initial @ rot + eye)[:, 2] > r + 0.008)  # observed extremes: well above the axis
+    primary = grasp_frames(feats)[0]
+    heights = (primary.initial @ rot + eye)[:, 2]
+    assert np.all(np.abs(heights - r) < 0.003), heights
+    assert abs(primary.width - 2 * r) < 0.004
+    assert primary.initial_predicted == (True, True)
+    pts, predicted = outline_points(feats, primary)
+    eq = np.isfinite(primary.outline_equator)
+    assert eq.sum() >= 20 and np.all(predicted[eq])
+    table = pts[eq] @ rot + eye
+    assert np.all(np.abs(table[:, 2] - r) < 0.003)
+    assert np.all(np.abs(np.abs(table[:, 1]) - r) < 0.004)  # on the wall, either side
+    # From 45 degrees the near side shows its widest line: that side gets no point
+    cam, up, rot, eye = _can_from_above(rng, 45.0, r=r)
+    feats = object_features(cam, up, tip_size_mm=20)
+    frame = grasp_frames(feats)[0]
+    eq = np.isfinite(frame.outline_equator)
+    near = int(np.argmin(frame.initial @ (rot @ np.array([0.0, 1.0, 0.0]))))  # the -y side, facing the camera
+    assert not (eq & (frame.outline_side == near)).any()
+
+
+def test_a_lying_box_gets_no_widest_line(rng):
+    # A box's section is not a circle: no widest-line points, whatever it looks like from above.
+    w, length, h, step = 0.06, 0.14, 0.05, 0.0015
+    x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2, w / 2, step))
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
+    x, z = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(0.0, h, step))
+    near = np.stack([x.ravel(), np.full(x.size, -w / 2), z.ravel()], 1)
+    table = np.r_[top, near] + rng.normal(scale=0.0005, size=(top.shape[0] + near.shape[0], 3))
+    cam, up = _view_from(table, np.array([0.0, 0.0, h / 2]), np.radians(-90.0), np.radians(70.0))
+    feats = object_features(cam, up, tip_size_mm=20)
+    assert not feats.upright
+    for frame in grasp_frames(feats):
+        assert not np.isfinite(frame.outline_equator).any()
+
+
+def test_a_lying_bottle_gets_no_widest_line_at_its_neck(rng):
+    # A 6.6 cm body, 14 cm long, and a 3 cm neck, 3 cm long, seen from 75 degrees up: the
+    # body's slabs get points on its widest line, the neck's none (the circle is the body's).
+    r, neck_r, length, neck, spacing = 0.033, 0.015, 0.14, 0.03, 0.0015
+    parts = []
+    for radius, x0, x1 in ((r, -length / 2, length / 2), (neck_r, length / 2, length / 2 + neck)):
+        theta = np.arange(0.0, 2 * np.pi, spacing / radius)
+        t, ss = np.meshgrid(theta, np.arange(x0, x1, spacing))
+        pts = np.stack([ss.ravel(), radius * np.cos(t.ravel()), r + radius * np.sin(t.ravel())], 1)
+        nrm = np.stack([np.zeros(t.size), np.cos(t.ravel()), np.sin(t.ravel())], 1)
+        parts.append((pts, nrm))
+    pts, normals = np.vstack([p for p, _ in parts]), np.vstack([n for _, n in parts])
+    elev, azim = np.radians(75.0), np.radians(-90.0)
+    target = np.array([0.0, 0.0, r])
+    direction = np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
+    sight = target + 0.7 * direction - pts
+    seen = (sight * normals).sum(1) > 0.35 * np.linalg.norm(sight, axis=1)
+    cam, up = _view_from(pts[seen], target, azim, elev)
+    cam = cam + rng.normal(scale=0.0005, size=cam.shape)
+    feats = object_features(cam, up, tip_size_mm=20)
+    from geograspevo.features import outline_points
+
+    frame = grasp_frames(feats)[0]
+    eq = np.isfinite(frame.outline_equator)
+    assert eq.sum() >= 20
+    table = _to_table(outline_points(feats, frame)[0][eq], target, azim, elev)
+    assert table[:, 0].max() < length / 2 + 0.005  # none beyond the body
