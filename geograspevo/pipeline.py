@@ -289,7 +289,8 @@ def grasp_object(
 
     ``plane`` (4,) and ``obstacles`` enable the fingertip checks against the table and the other
     objects; ``obstacles`` and the camera's ``intrinsics`` (an :class:`io.Intrinsics`) the check
-    that fingertips start in space the camera saw. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
+    that fingertips start in space the camera saw; with ``intrinsics``, an object cut by the image
+    border is closed across its primary frame only. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
     thumbs, non-maximum suppressed), or status ``"no_grasp"`` and the reason.
     """
     from .quality import QualityParams, grasp_quality, torque_scale
@@ -328,10 +329,17 @@ def grasp_object(
                 f"the table; a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up, above the widest "
                 f"line of a round section lower than {2 * need * 1000:.1f} mm, where the squeeze presses it into the table"
             )
+    # An object cut by the image border has an unknown extent: its secondary frames close along
+    # it, towards where the image cuts it, so only the primary frame is tried.
+    cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
+    skipped_cut = False
     while True:
         with timer("features"):
             frame = next(frames, None)
         if frame is None:
+            break
+        if cut and frame.name != "primary":
+            skipped_cut = True
             break
         if frame.width > gripper.max_opening_m:
             with timer("features"):  # completed wider than the opening: the observed part may still fit...
@@ -407,6 +415,8 @@ def grasp_object(
         log.debug("object %d: no grasp; every frame's reason: %s", object_id, "; ".join(reasons))
         decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
+        if skipped_cut:
+            reason += "; the object is cut by the image border, so its other frames (closing along it, where its extent is unknown) were not tried"
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
     found.sort(key=_order)
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]

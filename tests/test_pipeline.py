@@ -149,6 +149,36 @@ def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
     assert checked > 0
 
 
+@pytest.mark.parametrize("gripper_name, side, cut", [("paper-3f", "left", 150), ("robotiq-2f-85", "top", 150), ("allegro", "left", 150)])
+def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_only(gripper_name, side, cut):
+    """An object cut by the image border is closed only across its primary frame: its other
+    frames close along it, towards the cut, where its extent is unknown. Without the rule each
+    of these crops gives a cut object a secondary-frame grasp."""
+    from geograspevo.collision import outside_view
+    from geograspevo.io import scene_from_depth
+
+    folder = SAMPLES / "synthetic_tabletop"
+    full = load_scene(folder / "depth.png", intrinsics=folder / "intrinsics.json")
+    k = full.intrinsics
+    depth = np.zeros((k.height, k.width))
+    depth.reshape(-1)[full.pixels] = full.points[:, 2]
+    if side == "left":
+        cropped, intr = depth[:, cut:], dataclasses.replace(k, width=k.width - cut, cx=k.cx - cut)
+    else:
+        cropped, intr = depth[cut:, :], dataclasses.replace(k, height=k.height - cut, cy=k.cy - cut)
+    scene = scene_from_depth(np.ascontiguousarray(cropped), intr)
+    result = detect(scene, load_gripper(gripper_name), seed=0)
+    n_cut = 0
+    for obj in result.objects:
+        if not outside_view(scene.points[obj.indices], intr).any():
+            continue
+        n_cut += 1
+        assert all(g.hypothesis == "primary" for g in obj.grasps), (obj.id, [g.hypothesis for g in obj.grasps])
+        if not obj.grasps and "exceeds" not in obj.reason and "too " not in obj.reason:
+            assert "cut by the image border" in obj.reason, obj.reason
+    assert n_cut > 0
+
+
 def _top_view_lying_cylinder(rng, radius=0.035, length=0.16, table_z=0.7):
     """Camera-frame points of a table 0.7 m below a camera looking straight down (up = -z) and
     a cylinder lying on it along x: its upper half, as the camera sees it."""
