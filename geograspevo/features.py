@@ -475,7 +475,7 @@ def _round_sides(
     if features.upright or abs(axis @ features.up) > 0.1 or abs(closing @ features.up) > 0.1 or not camera_outside(features):
         return None
     sl = rel[slice_mask]
-    if sl.shape[0] < EQUATOR_MIN_POINTS or not _straight_round(rel, axis):
+    if sl.shape[0] < EQUATOR_MIN_POINTS:
         return None
     vertical = unit(features.up - (features.up @ axis) * axis - (features.up @ closing) * closing)
     xy = np.c_[sl @ closing, sl @ vertical]
@@ -487,6 +487,8 @@ def _round_sides(
         return None
     seen_width = float(np.ptp(xy[:, 0]))
     if 2.0 * r > seen_width + 4.0 * depth:  # not this circle: an oval's top arc fits a wider one (a lying bottle)
+        return None
+    if not _straight_round(rel, axis):  # the whole cloud: the costliest test last
         return None
     c0 = features.centroid + centre[0] * closing + centre[1] * vertical
     out, found = [], False
