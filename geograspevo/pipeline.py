@@ -290,7 +290,7 @@ def grasp_object(
     ``plane`` (4,) and ``obstacles`` enable the fingertip checks against the table and the other
     objects; ``obstacles`` and the camera's ``intrinsics`` (an :class:`io.Intrinsics`) the check
     that fingertips start in space the camera saw; with ``intrinsics``, an object cut by the image
-    border is closed across its primary frame only. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
+    border is closed across its primary frame or a round section only. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
     thumbs, non-maximum suppressed), or status ``"no_grasp"`` and the reason.
     """
     from .quality import QualityParams, grasp_quality, torque_scale
@@ -330,7 +330,8 @@ def grasp_object(
                 f"line of a round section lower than {2 * need * 1000:.1f} mm, where the squeeze presses it into the table"
             )
     # An object cut by the image border has an unknown extent: its secondary frames close along
-    # it, towards where the image cuts it, so only the primary frame is tried.
+    # it, towards where the image cuts it, so only the primary frame is tried, and any frame
+    # across a round section (a can's: its width is the fitted circle's, wherever it is cut).
     cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
     skipped_cut = False
     while True:
@@ -339,8 +340,11 @@ def grasp_object(
         if frame is None:
             break
         if cut and frame.name != "primary":
-            skipped_cut = True
-            break
+            with timer("features"):
+                round_section = section_diameter(features, frame) is not None
+            if not round_section:
+                skipped_cut = True
+                continue
         if frame.width > gripper.max_opening_m:
             with timer("features"):  # completed wider than the opening: the observed part may still fit...
                 seen = observed_frame(features, frame, params.object)
@@ -416,7 +420,7 @@ def grasp_object(
         decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
         if skipped_cut:
-            reason += "; the object is cut by the image border, so its other frames (closing along it, where its extent is unknown) were not tried"
+            reason += "; the object is cut by the image border, so its other frames that are not round (closing along it, where its extent is unknown) were not tried"
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
     found.sort(key=_order)
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]

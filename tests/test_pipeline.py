@@ -150,11 +150,13 @@ def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
 
 
 @pytest.mark.parametrize("gripper_name, side, cut", [("paper-3f", "left", 150), ("robotiq-2f-85", "top", 150), ("allegro", "left", 150)])
-def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_only(gripper_name, side, cut):
-    """An object cut by the image border is closed only across its primary frame: its other
-    frames close along it, towards the cut, where its extent is unknown. Without the rule each
-    of these crops gives a cut object a secondary-frame grasp."""
+def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_or_a_round_section(gripper_name, side, cut):
+    """An object cut by the image border is closed only across its primary frame, or across a
+    round section: its other frames close along it, towards the cut, where its extent is
+    unknown. Without the rule each of these crops gives a cut object a grasp across a section
+    that is not round."""
     from geograspevo.collision import outside_view
+    from geograspevo.features import section_diameter
     from geograspevo.io import scene_from_depth
 
     folder = SAMPLES / "synthetic_tabletop"
@@ -173,7 +175,8 @@ def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_only
         if not outside_view(scene.points[obj.indices], intr).any():
             continue
         n_cut += 1
-        assert all(g.hypothesis == "primary" for g in obj.grasps), (obj.id, [g.hypothesis for g in obj.grasps])
+        if any(g.hypothesis != "primary" for g in obj.grasps):  # the grasps come from one frame
+            assert section_diameter(obj.debug.features, obj.debug.frame) is not None, (obj.id, [g.hypothesis for g in obj.grasps])
         if not obj.grasps and "exceeds" not in obj.reason and "too " not in obj.reason:
             assert "cut by the image border" in obj.reason, obj.reason
     assert n_cut > 0
