@@ -835,6 +835,16 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
             if levelled is not None:
                 initial, predicted = levelled
                 initial_voxel = features.tree.query(initial)[1]
+            if predicted[far] and features.upright:  # of the completed extremes (a flat far face has many), the one straight across
+                cand = pts[in_slice]
+                level = np.abs((cand - initial[far]) @ features.up) <= 0.5 * features.leaf
+                deep = sign * ((cand - initial[far]) @ closing) >= -outline_depth
+                cand = cand[level & deep]
+                if cand.shape[0]:
+                    across = unit(np.cross(closing, axis))
+                    initial = initial.copy()
+                    initial[far] = cand[int(np.argmin(np.abs((cand - initial[1 - far]) @ across)))]
+                    initial_voxel = features.tree.query(initial)[1]
     walls = np.flatnonzero(outline_drop > 0)
     if walls.size:  # the initial points move along a flat face the wall completion extends
         w_pts = features.cloud[outline[walls]] - outline_drop[walls][:, None] * axis

@@ -223,16 +223,23 @@ def test_initial_points_of_a_standing_can_keep_its_width(rng):
     assert abs(primary.width - 2 * r) < 0.0015
 
 
-def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
-    # A 3.5 x 11 x 9 cm box standing on its long edge, seen from the -y side and above: the near
-    # face (y = -1.75 cm) at every height and the top face, but not the far face. The far extreme
-    # of the slice is the top face's far edge; the near one, any point of the near face.
-    w, length, h, step = 0.035, 0.11, 0.09, 0.0015
+def _near_face_and_top(w: float, length: float, h: float, step: float = 0.0015) -> np.ndarray:
+    """Table-frame points of a w x length x h box on z = 0 (its length along x) that a camera on
+    the -y side sees: the near face (y = -w / 2) at every height and the top."""
     x, z = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(0.0, h, step))
     near = np.stack([x.ravel(), np.full(x.size, -w / 2), z.ravel()], 1)
     x, y = np.meshgrid(np.arange(-length / 2, length / 2, step), np.arange(-w / 2, w / 2, step))
     top = np.stack([x.ravel(), y.ravel(), np.full(x.size, h)], 1)
-    table = np.r_[near, top] + rng.normal(scale=0.0003, size=(near.shape[0] + top.shape[0], 3))
+    return np.r_[near, top]
+
+
+def test_initial_points_of_a_box_seen_from_one_side_are_level(rng):
+    # A 3.5 x 11 x 9 cm box standing on its long edge, seen from the -y side and above: the near
+    # face (y = -1.75 cm) at every height and the top face, but not the far face. The far extreme
+    # of the slice is the top face's far edge; the near one, any point of the near face.
+    w, length, h = 0.035, 0.11, 0.09
+    box = _near_face_and_top(w, length, h)
+    table = box + rng.normal(scale=0.0003, size=box.shape)
     cam, up, rot, eye = _table_to_camera(table, h)
     feats = object_features(cam, up, tip_size_mm=25)
     primary = grasp_frames(feats)[0]
@@ -570,3 +577,26 @@ def test_a_lying_bottle_gets_no_widest_line_at_its_neck(rng):
     assert eq.sum() >= 20
     table = _to_table(outline_points(feats, frame)[0][eq], target, azim, elev)
     assert table[:, 0].max() < length / 2 + 0.005  # none beyond the body
+
+
+def test_initial_points_of_a_standing_box_seen_from_one_side_face_each_other(rng):
+    # A 3.5 x 7 x 11 cm box standing upright, seen from the -y side and above: the near face and
+    # the top, not the far face. The far initial point is a completed one, and a flat far face
+    # offers it anywhere along its width: it must lie straight across from the near one, or a
+    # jaw closing between them crosses the box obliquely (before: up to 6 cm apart along the box,
+    # 2 cm at the median).
+    w, length, h = 0.035, 0.07, 0.11
+    box = _near_face_and_top(w, length, h)
+    for _ in range(4):
+        for yaw in (0.0, 15.0, -15.0):
+            c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+            turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            table = box @ turn.T + rng.normal(scale=0.0003, size=box.shape)
+            cam, up, rot, eye = _table_to_camera(table, h)
+            feats = object_features(cam, up, tip_size_mm=22)
+            assert feats.upright
+            primary = grasp_frames(feats)[0]
+            assert any(primary.initial_predicted)
+            assert abs(primary.width - w) < 0.004
+            along = (primary.initial @ rot + eye) @ (turn @ np.array([1.0, 0.0, 0.0]))
+            assert abs(along[1] - along[0]) < 0.005, along
