@@ -479,12 +479,10 @@ def _round_sides(
         return None
     vertical = unit(features.up - (features.up @ axis) * axis - (features.up @ closing) * closing)
     xy = np.c_[sl @ closing, sl @ vertical]
-    centre, r, rms = fit_circle(xy)
-    if r <= 0 or rms > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
+    circle = _round_circle(xy)
+    if circle is None:
         return None
-    angle = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
-    if np.degrees(2.0 * np.pi - float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())) < ROUND_MIN_ARC_DEG:
-        return None
+    centre, r = circle
     seen_width = float(np.ptp(xy[:, 0]))
     if 2.0 * r > seen_width + 4.0 * depth:  # not this circle: an oval's top arc fits a wider one (a lying bottle)
         return None
@@ -800,7 +798,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     # centroid moved to the middle of the object's extent along the axis (a single view's
     # centroid is pulled towards the visible top).
     along_raw = (features.cloud - features.centroid) @ axis
-    along = along_raw - 0.5 * (along_raw.min() + along_raw.max())
+    middle = 0.5 * (along_raw.min() + along_raw.max())
+    along = along_raw - middle
     mask = np.abs(along) <= slice_width
     if mask.sum() < 2:
         nearest = np.argsort(np.abs(along), kind="stable")[: max(2, min(20, along.size))]
@@ -820,7 +819,6 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     completed = np.flatnonzero(np.isfinite(outline_mirror))
     if completed.size:  # the unseen side's initial point: the completed outline's extreme in the slice
         pts = _mirror_points(features, closing, outline[completed], outline_mirror[completed])
-        middle = 0.5 * (along_raw.min() + along_raw.max())
         in_slice = np.abs((pts - features.centroid) @ axis - middle) <= slice_width
         if in_slice.any():
             far = int(outline_side[completed[0]])
@@ -848,7 +846,6 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     walls = np.flatnonzero(outline_drop > 0)
     if walls.size:  # the initial points move along a flat face the wall completion extends
         w_pts = features.cloud[outline[walls]] - outline_drop[walls][:, None] * axis
-        middle = 0.5 * (along_raw.min() + along_raw.max())
         w_in = np.abs((w_pts - features.centroid) @ axis - middle) <= slice_width
         lateral = unit(approach)
         pools = [np.vstack([features.cloud[slab], w_pts[w_in & (outline_side[walls] == j)]]) for j in (0, 1)]
@@ -861,7 +858,6 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
             initial_voxel = features.tree.query(initial)[1]
     if equator is not None:  # an initial point off a round section's widest line moves onto it
         c0 = equator[0]
-        middle = 0.5 * (along_raw.min() + along_raw.max())
         eq = np.flatnonzero(np.isfinite(outline_equator))
         e_pts = _equator_points(c0, axis, closing, features.cloud[outline[eq]], outline_side[eq], outline_equator[eq])
         for j in (0, 1):
@@ -958,6 +954,20 @@ def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectPar
     return _built_frames(features, _closings(features), params)
 
 
+def _round_circle(xy: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The circle (centre (2,), radius) that (K, 2) points lie on, or None: RMS residual at most
+    ``ROUND_RMS_SHARE`` of its radius (or ``ROUND_RMS_FLOOR_M``), over at least
+    ``ROUND_MIN_ARC_DEG`` of it."""
+    centre, r, rms = fit_circle(xy)
+    if r <= 0 or rms > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
+        return None
+    angle = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    widest_gap = float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())
+    if np.degrees(2.0 * np.pi - widest_gap) < ROUND_MIN_ARC_DEG:
+        return None
+    return centre, float(r)
+
+
 def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | None:
     """The diameter of the frame's grasping-plane slice when its points lie on a circle (a can
     or bottle, standing or lying), else None.
@@ -973,15 +983,8 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     pts = features.cloud[frame.slice_mask] - features.centroid
     if pts.shape[0] < 10 or not np.isfinite(pts).all():
         return None
-    xy = np.c_[pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))]
-    centre, r, rms = fit_circle(xy)
-    if r <= 0 or rms > max(ROUND_RMS_SHARE * r, ROUND_RMS_FLOOR_M):
-        return None
-    angle = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
-    widest_gap = float(np.diff(np.r_[angle, angle[0] + 2.0 * np.pi]).max())
-    if np.degrees(2.0 * np.pi - widest_gap) < ROUND_MIN_ARC_DEG:
-        return None
-    return 2.0 * r
+    circle = _round_circle(np.c_[pts @ frame.closing, pts @ unit(np.cross(frame.axis, frame.closing))])
+    return None if circle is None else 2.0 * circle[1]
 
 
 def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:
