@@ -197,8 +197,9 @@ def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
 
 
 def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0, level: bool = True):
-    """Drop the ranked tuples whose fingertip strokes would start in the table or outside the image
-    (and, with ``check_occluders``, behind another object).
+    """Drop the ranked tuples whose fingertip strokes would start in the table or, with
+    ``intrinsics`` (given for an object cut by the image border), outside the image (and, with
+    ``check_occluders``, behind another object).
 
     The hand closes along its mean line (:func:`_stroke_starts`), with rim contacts moved down as
     :func:`_off_the_rim` will move them. Returns the surviving :class:`TupleScores` (None if none)
@@ -288,9 +289,10 @@ def grasp_object(
     """Features, candidates, checks, ranking, pose and quality of one object cluster of (K, 3) points (m).
 
     ``plane`` (4,) and ``obstacles`` enable the fingertip checks against the table and the other
-    objects; ``obstacles`` and the camera's ``intrinsics`` (an :class:`io.Intrinsics`) the check
-    that fingertips start in space the camera saw; with ``intrinsics``, an object cut by the image
-    border is closed across its primary frame or a round section only. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
+    objects; ``obstacles`` the check that fingertips start in front of other objects (with
+    ``check_occluders``). With the camera's ``intrinsics`` (an :class:`io.Intrinsics`), an object
+    cut by the image border is closed across its primary frame or a round section only, and its
+    fingertip strokes must start inside the image. Returns an :class:`ObjectResult` with up to ``params.top_k`` grasps (distinct
     thumbs, non-maximum suppressed), or status ``"no_grasp"`` and the reason.
     """
     from .quality import QualityParams, grasp_quality, torque_scale
@@ -332,7 +334,10 @@ def grasp_object(
     # An object cut by the image border has an unknown extent: its secondary frames close along
     # it, towards where the image cuts it, so only the primary frame is tried, and any frame
     # across a round section (a can's: its width is the fitted circle's, wherever it is cut).
+    # Only its fingertip strokes must start inside the image: one wholly in view does not go on
+    # outside it, and keeps the grasps it would have in a wider image.
     cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
+    view = intrinsics if cut else None
     skipped_cut = False
     while True:
         with timer("features"):
@@ -384,7 +389,7 @@ def grasp_object(
             for side_index in (0, 1):
                 side, ts, stroke_reason, counts = _search_side(
                     feats, frame, gripper, side_index, object_params, outline_side,
-                    params, plane, obstacles, object_id, intrinsics, weights, tol, heights, tried, side_masks, timer,
+                    params, plane, obstacles, object_id, view, weights, tol, heights, tried, side_masks, timer,
                 )
                 pass_sides.append(side)
                 pass_scores.append(ts)

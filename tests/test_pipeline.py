@@ -124,7 +124,7 @@ def test_fingertip_strokes_start_above_the_table(scene_and_labels, gripper_name)
 
 
 def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
-    """A frame cropped so that an object runs out of the image: no stroke may start outside it."""
+    """A frame cropped so that an object runs out of the image: none of its strokes may start outside it."""
     from geograspevo.collision import outside_view
     from geograspevo.io import scene_from_depth
     from geograspevo.pipeline import _stroke_starts
@@ -136,17 +136,47 @@ def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
     depth.reshape(-1)[full.pixels] = full.points[:, 2]
     gripper = load_gripper("paper-3f")
     checked = 0
-    for cut in (150, 250, 330):  # columns removed on the left
+    for cut in (150, 300, 330):  # columns removed on the left
         cropped = np.ascontiguousarray(depth[:, cut:])
         intr = dataclasses.replace(k, width=cropped.shape[1], cx=k.cx - cut)
         scene = scene_from_depth(cropped, intr)
         result = detect(scene, gripper, seed=0)
         for obj in result.objects:
+            if not outside_view(scene.points[obj.indices], intr).any():
+                continue  # wholly in view: its strokes may start outside the image
             for g in obj.grasps:
                 pos = np.array([[c.position for c in g.contacts]])
                 assert not outside_view(_stroke_starts(pos, 0.5 * gripper.tip_size_m)[0], intr).any()
                 checked += 1
     assert checked > 0
+
+
+@pytest.mark.parametrize("gripper_name, cut", [("paper-3f", 115), ("paper-3f", 118), ("allegro", 120)])
+def test_object_wholly_in_view_near_the_image_border_keeps_its_grasps(gripper_name, cut):
+    """The image cropped 5 to 10 pixels from an object (it stays wholly in view): the object keeps
+    the best grasp it has in the full frame, although that grasp's fingertip strokes start
+    outside the cropped image. Space outside the image is refused only to an object cut by the
+    border, which may go on there; before, these crops lost that grasp (94 to 99 mm away)."""
+    from geograspevo.collision import outside_view
+    from geograspevo.io import scene_from_depth
+    from geograspevo.pipeline import _stroke_starts
+
+    folder = SAMPLES / "synthetic_tabletop"
+    full = load_scene(folder / "depth.png", intrinsics=folder / "intrinsics.json")
+    k = full.intrinsics
+    gripper = load_gripper(gripper_name)
+    reference = min(detect(full, gripper, seed=0).objects, key=lambda o: o.centroid[0])  # the leftmost object
+    depth = np.zeros((k.height, k.width))
+    depth.reshape(-1)[full.pixels] = full.points[:, 2]
+    intr = dataclasses.replace(k, width=k.width - cut, cx=k.cx - cut)
+    scene = scene_from_depth(np.ascontiguousarray(depth[:, cut:]), intr)
+    obj = min(detect(scene, gripper, seed=0).objects, key=lambda o: o.centroid[0])
+    np.testing.assert_allclose(obj.centroid, reference.centroid, atol=1e-4)
+    assert not outside_view(scene.points[obj.indices], intr).any()  # wholly in view
+    best = np.array([c.position for c in obj.grasps[0].contacts])
+    np.testing.assert_allclose(best, [c.position for c in reference.grasps[0].contacts], atol=1e-4)
+    starts = _stroke_starts(best[None], 0.5 * gripper.tip_size_m)[0]
+    assert outside_view(starts, intr).any()  # the case the rule no longer refuses
 
 
 @pytest.mark.parametrize("gripper_name, side, cut", [("paper-3f", "left", 150), ("robotiq-2f-85", "top", 150), ("allegro", "left", 150)])
