@@ -196,10 +196,12 @@ def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
     return len(gripper.fingers) == 1 or abs(float(side.axis @ up)) < SPREAD_VERTICAL_COS
 
 
-def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0, level: bool = True):
+def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0, level: bool = True, slopes: bool = False):
     """Drop the ranked tuples whose fingertip strokes would start in the table or, with
     ``intrinsics`` (given for an object cut by the image border), outside the image (and, with
-    ``check_occluders``, behind another object).
+    ``check_occluders``, behind another object); and, with ``slopes`` (the frame is wide
+    against the normals' neighbourhood) and a table, those whose every side contact faces up
+    too steeply for the squeeze to hold (:func:`_squeeze_holds`).
 
     The hand closes along its mean line (:func:`_stroke_starts`), with rim contacts moved down as
     :func:`_off_the_rim` will move them. Returns the surviving :class:`TupleScores` (None if none)
@@ -209,7 +211,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if plane is None and intrinsics is None and not occluders:
         return ts, ""
     idx = np.c_[ts.thumb, ts.fingers]
-    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
+    positions, moved = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
     radius = 0.5 * gripper.tip_size_m
     keep = np.ones(idx.shape[0], dtype=bool)
     reason = ""
@@ -230,11 +232,42 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         keep[np.flatnonzero(keep)[~seen]] = False
         if not keep.any():
             reason = "every grasp's fingertip stroke would start in space the camera did not see (outside the image), where the object may go on"
+    if keep.any() and plane is not None and slopes:
+        friction = params.friction if params.friction is not None else gripper.friction
+        holds = _squeeze_holds(features.normals[idx[keep]], moved[keep] > 0, features.up, friction)
+        rejected["slope"] += int((~holds).sum())
+        keep[np.flatnonzero(keep)[~holds]] = False
+        if not keep.any():
+            limit = np.degrees(np.arctan(friction)) + SLOPE_MARGIN_DEG
+            reason = (
+                f"every grasp's side contacts face up by more than {limit:.0f} degrees (the friction angle at "
+                f"friction {friction:g}, plus {SLOPE_MARGIN_DEG:g}): the squeeze would press the object down and it would slip out upwards"
+            )
     if not keep.any():
         return None, reason
     if keep.all():
         return ts, ""
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
+
+
+SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
+SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
+
+
+def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, friction: float) -> np.ndarray:
+    """(G,) whether the (G, K, 3) contact normals of G grasps let a level squeeze lift the object.
+
+    A fingertip pressing on a surface that faces up by more than the friction angle can only
+    push the object down (its force lies in its friction cone about the inward normal). When
+    every side contact faces up that much (an upside-down bowl, a dome), nothing holds the
+    object against lifting: the squeeze presses it into the table and it slips out upwards.
+    Rim contacts (normals facing up by more than 60 degrees) and contacts ``moved`` (G, K) down
+    the side by :func:`_off_the_rim` touch a surface their normal does not describe: they are
+    left out, and a grasp without other contacts is kept."""
+    rise = normals @ up  # sine of each normal's tilt above the table plane
+    limit = np.sin(np.arctan(friction) + np.radians(SLOPE_MARGIN_DEG))
+    side = (rise <= RIM_NORMAL_UP_COS) & ~moved
+    return ~side.any(axis=1) | (side & (rise <= limit)).any(axis=1)
 
 
 def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[str, int]) -> str:
@@ -270,7 +303,11 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
         ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
         stroke_reason = ""
         if ts is not None and not params.keep_colliding:
-            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, _levelled(gripper, side, feats.up))
+            # Normals estimated over a ball small against the object tell its sides' slope; over
+            # one as wide as a banana's section they are smoothed over its top and do not.
+            normal_radius = max(params.object.normal_radius_factor * feats.leaf, params.object.normal_radius_min)
+            slopes = frame.width >= SLOPE_WIDTH_RADII * normal_radius
+            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, _levelled(gripper, side, feats.up), slopes)
     return side, ts, stroke_reason, counts
 
 
@@ -305,7 +342,7 @@ def grasp_object(
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
     reasons: list[str] = []
-    rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0, "occluded": 0}
+    rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.

@@ -47,6 +47,19 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
     )
 
 
+def table_camera(elevation_deg: float, azimuth_deg: float, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """A camera looking at the table frame's origin (z up) from ``distance`` at ``elevation_deg``
+    above the table: its position ``eye`` (3,) and the rotation ``table2cam`` (3, 3) whose rows are
+    the camera's x (right), y (down) and z (forward) axes; a table point p is at
+    ``(p - eye) @ table2cam.T`` in the camera frame."""
+    e, az = np.radians(elevation_deg), np.radians(azimuth_deg)
+    eye = distance * np.array([np.cos(e) * np.cos(az), np.cos(e) * np.sin(az), np.sin(e)])
+    z = -eye / np.linalg.norm(eye)
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    return eye, np.stack([x, np.cross(z, x), z])
+
+
 def tabletop_scene(rng: np.random.Generator, objects=("box", "cylinder"), spacing: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
     """A camera-frame tabletop: a tilted plane 0.8 m away and objects on it, seen from one side.
 

@@ -93,12 +93,9 @@ def _view(meshes, rng, azimuth_deg, elevation_deg=50.0, distance=0.75):
     """Points (camera frame), the mesh index of each, and the table plane [a, b, c, d] towards the camera."""
     from geograspevo.synth import render_depth
 
-    e, az = np.radians(elevation_deg), np.radians(azimuth_deg)
-    eye = distance * np.array([np.cos(e) * np.cos(az), np.cos(e) * np.sin(az), np.sin(e)])
-    z = -eye / np.linalg.norm(eye)
-    x = np.cross(z, [0, 0, 1.0])
-    x /= np.linalg.norm(x)
-    table2cam = np.stack([x, np.cross(z, x), z])
+    from conftest import table_camera
+
+    eye, table2cam = table_camera(elevation_deg, azimuth_deg, distance)
     depth, mesh, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in meshes], INTR)
     depth = np.where(depth > 0, depth + rng.normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
     points, pixels = depth_to_points(depth, INTR)

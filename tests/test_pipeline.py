@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, tabletop_scene
+from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, table_camera, tabletop_scene
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
@@ -439,3 +439,69 @@ def test_a_rim_and_an_upper_edge_without_side_contacts_both_move_a_tip_down():
     both = nrm.copy()
     both[0, 1] = [np.cos(tilt), 0.0, np.sin(tilt)]
     np.testing.assert_allclose(_off_the_rim(pos, both, UP, 0.0045, PLANE_Z0, 0.022)[1], 0.0)
+
+
+def _solid_of_revolution(profile, n=64):
+    """Closed triangle mesh swept about the z axis by ``(r, z)`` profile points, bottom to top."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    rings = [np.c_[r * np.cos(a), r * np.sin(a), np.full(n, z)] for r, z in profile]
+    v = np.concatenate(rings + [np.array([[0.0, 0.0, profile[0][1]], [0.0, 0.0, profile[-1][1]]])])
+    t = []
+    for s in range(len(profile) - 1):
+        for k in range(n):
+            p, q = s * n + k, s * n + (k + 1) % n
+            t += [[p, q, p + n], [q, q + n, p + n]]
+    bottom, top, last = len(profile) * n, len(profile) * n + 1, (len(profile) - 1) * n
+    t += [[bottom, (k + 1) % n, k] for k in range(n)] + [[top, last + k, last + (k + 1) % n] for k in range(n)]
+    return v, np.array(t)
+
+
+def _rendered_view(mesh, elevation_deg, azimuth_deg=30.0, distance=0.7, seed=0):
+    """A depth frame (0.5 mm noise at 1 m, growing with the square of the depth) of a mesh standing
+    on a table at z = 0, seen from ``distance`` at ``elevation_deg`` above the table."""
+    from geograspevo.io import Intrinsics, scene_from_depth
+    from geograspevo.synth import render_depth
+
+    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+    eye, table2cam = table_camera(elevation_deg, azimuth_deg, distance)
+    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
+    depth, _, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in (mesh, table)], intr)
+    rng = np.random.default_rng(seed)
+    depth = np.where(depth > 0, depth + rng.normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
+    return scene_from_depth(depth, intr)
+
+
+@pytest.mark.parametrize("gripper_name, elevation", [("allegro", 75), ("shadow", 35)])
+def test_a_dome_whose_sides_face_up_too_steeply_gets_no_grasp(gripper_name, elevation):
+    """An upside-down bowl (a frustum 150 mm wide at the table, 70 mm at its top, 55 mm high: its
+    sides face up by 36 degrees, more than the 26.6-degree friction angle at mu = 0.5) cannot be
+    lifted by a level squeeze. Before the slope check these views gave it a grasp. A can of the
+    same height in the same views keeps its grasps, none dropped by the check."""
+    dome = _rendered_view(_solid_of_revolution([(0.075, 0.0), (0.035, 0.055)]), elevation)
+    gripper = load_gripper(gripper_name)
+    (obj,) = detect(dome, gripper, seed=0).objects
+    assert obj.status == "no_grasp" and obj.rejected["slope"] > 0, (obj.status, obj.reason, obj.rejected)
+    can = _rendered_view(_solid_of_revolution([(0.05, 0.0), (0.05, 0.055)]), elevation)
+    (obj,) = detect(can, gripper, seed=0).objects
+    assert obj.status == "ok" and obj.rejected["slope"] == 0
+
+
+def test_squeeze_holds_when_one_side_contact_is_not_too_steep():
+    from geograspevo.pipeline import _squeeze_holds
+
+    up = np.array([0.0, 0.0, 1.0])
+
+    def normal(tilt_deg, azimuth_deg=0.0):
+        t, a = np.radians(tilt_deg), np.radians(azimuth_deg)
+        return [np.cos(t) * np.cos(a), np.cos(t) * np.sin(a), np.sin(t)]
+
+    normals = np.array([
+        [normal(40, 180), normal(40, 0), normal(40, 10)],  # every side contact too steep (limit 31.6 at mu 0.5)
+        [normal(40, 180), normal(20, 0), normal(40, 10)],  # one contact can push up
+        [normal(80, 180), normal(85, 0), normal(70, 10)],  # rim contacts only: their side is unknown
+        [normal(40, 180), normal(40, 0), normal(40, 10)],  # as the first, but one contact was moved down
+    ])
+    moved = np.zeros((4, 3), dtype=bool)
+    moved[3, 1] = True
+    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 0.5), [False, True, True, False])
+    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 1.0), [True, True, True, True])  # 50 degrees allowed
