@@ -25,6 +25,7 @@ NORMAL_SUPPORT_PER_RADIUS = 12.0  # the normal support is thinned to one point p
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
+NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
 FOOT_SKIRT_MIN_POINTS = 10
@@ -927,6 +928,13 @@ def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
         closings = [(a, c) for c in ordered]
+    # Last, across the footprint's narrowest width (rotating calipers), unless a closing above
+    # already runs within NARROWEST_NEW_DEG of it: a rounded footprint (a lying potted meat can)
+    # fits no rectangle, and its PCA axis can lie 30 degrees off, so that every frame above is
+    # wider than the object across its narrowest.
+    narrowest = _footprint_narrowest(features.cloud, up)
+    if narrowest is not None and all(abs(float(c @ narrowest)) < np.cos(np.radians(NARROWEST_NEW_DEG)) for _, c in closings):
+        closings.append((unit(np.cross(up, narrowest)) if not features.upright else a, narrowest))
     return closings
 
 
@@ -987,10 +995,10 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     return None if circle is None else 2.0 * circle[1]
 
 
-def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:
-    """The two axes of the minimum-area rectangle around the points' footprint on the table
-    (rotating calipers over the 2-D convex hull), the narrower direction first, and the fraction
-    of the rectangle the hull fills (1 for a rectangle, pi / 4 for a disc; 0 without a hull)."""
+def _footprint_hull(points: np.ndarray, up: np.ndarray):
+    """The points' footprint on the table: its convex hull's vertices (H, 2) in the table basis
+    ``e1, e2`` (orthogonal to ``up``), its edge directions and their normals (H, 2), the hull's
+    extent along and across each edge (H,), and the basis; None without a hull."""
     from scipy.spatial import ConvexHull, QhullError
 
     helper = np.eye(3)[int(np.argmin(np.abs(up)))]
@@ -1000,12 +1008,34 @@ def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray
     try:
         hull = flat[ConvexHull(flat).vertices]
     except (QhullError, ValueError):
-        return [], 0.0
+        return None
     edges = np.roll(hull, -1, axis=0) - hull
     dirs = edges / np.maximum(np.linalg.norm(edges, axis=1, keepdims=True), 1e-12)
     normals = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
     along = np.ptp(hull @ dirs.T, axis=0)
     across = np.ptp(hull @ normals.T, axis=0)
+    return hull, dirs, normals, along, across, e1, e2
+
+
+def _footprint_narrowest(points: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    """The direction (3,) across which the points' footprint is narrowest (rotating calipers:
+    the normal of the hull edge with the least extent across it), or None without a hull."""
+    footprint = _footprint_hull(points, up)
+    if footprint is None:
+        return None
+    _, _, normals, _, across, e1, e2 = footprint
+    k = int(np.argmin(across))
+    return unit(normals[k, 0] * e1 + normals[k, 1] * e2)
+
+
+def _footprint_axes(points: np.ndarray, up: np.ndarray) -> tuple[list[np.ndarray], float]:
+    """The two axes of the minimum-area rectangle around the points' footprint on the table
+    (rotating calipers over the 2-D convex hull), the narrower direction first, and the fraction
+    of the rectangle the hull fills (1 for a rectangle, pi / 4 for a disc; 0 without a hull)."""
+    footprint = _footprint_hull(points, up)
+    if footprint is None:
+        return [], 0.0
+    hull, dirs, normals, along, across, e1, e2 = footprint
     k = int(np.argmin(along * across))
     x, y = hull[:, 0], hull[:, 1]
     area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))

@@ -600,3 +600,40 @@ def test_initial_points_of_a_standing_box_seen_from_one_side_face_each_other(rng
             assert abs(primary.width - w) < 0.004
             along = (primary.initial @ rot + eye) @ (turn @ np.array([1.0, 0.0, 0.0]))
             assert abs(along[1] - along[0]) < 0.005, along
+
+
+def test_footprint_narrowest_is_across_a_triangle_s_longest_edge(rng):
+    """A triangular prism: its footprint is narrowest across its longest edge (the smallest
+    altitude, 2 area / longest edge), whatever the rectangle around it."""
+    from geograspevo.features import _footprint_narrowest
+
+    corners = np.array([[0.0, 0.0], [0.1, 0.0], [0.03, 0.05]])
+    w = rng.dirichlet(np.ones(3), size=3000)
+    base = w @ corners
+    points = np.c_[base, rng.uniform(0.0, 0.02, size=len(base))]
+    yaw = np.radians(35.0)
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1.0]])
+    direction = _footprint_narrowest(points @ rot.T, np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(abs(direction @ (rot @ [0.0, 1.0, 0.0])), 1.0, atol=1e-3)
+    assert _footprint_narrowest(np.zeros((5, 3)), np.array([0.0, 0.0, 1.0])) is None  # no hull
+
+
+def test_the_footprint_s_narrowest_width_is_the_last_hypothesis_when_no_other_is_near_it(rng):
+    """A lying triangular prism (12 x 7 cm footprint): its frames close across and along its PCA
+    axis, which lies some 17 degrees off its longest edge; the calipers' narrowest direction
+    (across that edge) is appended last. Without it no closing is within 10 degrees of it."""
+    from geograspevo.features import NARROWEST_NEW_DEG, _closings, _footprint_narrowest
+
+    corners = np.array([[0.0, 0.0], [0.12, 0.0], [0.02, 0.07]])
+    w = rng.dirichlet(np.ones(3), size=4000)
+    points = np.c_[w @ corners, rng.uniform(0.0, 0.03, size=4000)]
+    cam = np.array([0.05, 0.02, 0.8])
+    cloud = cam + points * [1, -1, -1]  # seen from above: the camera at the origin, up = -z
+    features = object_features(cloud, np.array([0.0, 0.0, -1.0]), 25.0)
+    closings = _closings(features)
+    narrowest = _footprint_narrowest(features.cloud, features.up)
+    assert not features.upright and len(closings) == 3
+    assert all(abs(c @ narrowest) < np.cos(np.radians(NARROWEST_NEW_DEG)) for _, c in closings[:-1])
+    np.testing.assert_allclose(closings[-1][1], narrowest)
+    np.testing.assert_allclose(closings[-1][0] @ narrowest, 0.0, atol=1e-12)  # the axis lies across it
+    np.testing.assert_allclose(closings[-1][0] @ features.up, 0.0, atol=1e-12)  # in the table plane

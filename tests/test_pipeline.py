@@ -505,3 +505,26 @@ def test_squeeze_holds_when_one_side_contact_is_not_too_steep():
     moved[3, 1] = True
     np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 0.5), [False, True, True, False])
     np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 1.0), [True, True, True, True])  # 50 degrees allowed
+
+
+def test_lying_potted_meat_can_fits_a_parallel_gripper_across_its_narrowest_width(shared_data):
+    """A synthetic view (seed 4, scene 7) of the YCB potted meat can lying on a broad face, 84 mm
+    across its narrowest: its rounded footprint fits no rectangle, the PCA axis lies 30 degrees
+    off, and both frames across and along it measure 88 to 94 mm, over robotiq-2f-85's 85 mm
+    opening. The footprint's narrowest width, tried last, fits; before it the can had no grasp."""
+    from geograspevo import evaluate as ev, synth
+
+    meshes = synth.load_meshes(shared_data / "meshes")
+    scene_index = 7
+    for i, syn in enumerate(synth.make_scenes(meshes, scene_index + 1, 4, synth.SceneParams())):
+        if i == scene_index:
+            break
+    scene = ev._scene_from_depth(syn, scene_index)
+    labels = syn.labels.reshape(-1)[scene.pixels]
+    gripper = load_gripper("robotiq-2f-85")
+    result = detect(scene, gripper, seed=4)
+    k = next(k for k, placed in enumerate(syn.objects, 1) if placed.name == "ycb_010_potted_meat_can")
+    j, iou = ev._match(labels, result, len(syn.objects))[k]
+    obj = result.objects[j]
+    assert iou > 0.9 and obj.status == "ok", obj.reason
+    assert obj.grasps[0].width_m <= gripper.max_opening_m
