@@ -900,13 +900,16 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
     ``BOX_FOOTPRINT_FILL`` of its minimum-area rectangle) is closed across the rectangle's
     sides, narrowest first, then across the line of sight; any other standing object (round)
     across the line of sight first, so that both initial points are on the visible outline,
-    then across the footprint's sides.
+    then across the footprint's sides. Last, any object is closed across its footprint's
+    narrowest width (rotating calipers, :func:`_footprint_narrowest`) unless an earlier closing
+    lies within ``NARROWEST_NEW_DEG`` of it; a lying object's axis is then ``up x closing``.
     """
     return list(iter_grasp_frames(features, params))
 
 
-def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The ``(axis, closing)`` pairs of :func:`grasp_frames`, preferred first."""
+def _closings(features: ObjectFeatures):
+    """The ``(axis, closing)`` pairs of :func:`grasp_frames`, preferred first, one at a time:
+    the last (the footprint's narrowest width) is computed only when the others are used up."""
     a, up = features.major_axis, features.up
     if not features.upright:
         primary = np.cross(up, a)
@@ -928,14 +931,14 @@ def _closings(features: ObjectFeatures) -> list[tuple[np.ndarray, np.ndarray]]:
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
         closings = [(a, c) for c in ordered]
+    yield from closings
     # Last, across the footprint's narrowest width (rotating calipers), unless a closing above
     # already runs within NARROWEST_NEW_DEG of it: a rounded footprint (a lying potted meat can)
     # fits no rectangle, and its PCA axis can lie 30 degrees off, so that every frame above is
     # wider than the object across its narrowest.
     narrowest = _footprint_narrowest(features.cloud, up)
     if narrowest is not None and all(abs(float(c @ narrowest)) < np.cos(np.radians(NARROWEST_NEW_DEG)) for _, c in closings):
-        closings.append((unit(np.cross(up, narrowest)) if not features.upright else a, narrowest))
-    return closings
+        yield (unit(np.cross(up, narrowest)) if not features.upright else a, narrowest)
 
 
 def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
@@ -995,7 +998,7 @@ def section_diameter(features: ObjectFeatures, frame: GraspFrame) -> float | Non
     return None if circle is None else 2.0 * circle[1]
 
 
-def _footprint_hull(points: np.ndarray, up: np.ndarray):
+def _footprint_hull(points: np.ndarray, up: np.ndarray) -> tuple | None:
     """The points' footprint on the table: its convex hull's vertices (H, 2) in the table basis
     ``e1, e2`` (orthogonal to ``up``), its edge directions and their normals (H, 2), the hull's
     extent along and across each edge (H,), and the basis; None without a hull."""

@@ -42,6 +42,9 @@ TILTED_UP_SIN = 0.26  # sin(15 deg): a normal facing up more than this (but not 
 TILTED_ABOVE_M = 0.003  # such a contact this much above the grasp's side contacts moves level with them
 OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within this of an observed point
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
+SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
+SLOPE_REASON = "every grasp's side contacts face up by more than"
+SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
 
 
 class _Timer:
@@ -240,18 +243,14 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         if not keep.any():
             limit = np.degrees(np.arctan(friction)) + SLOPE_MARGIN_DEG
             reason = (
-                f"every grasp's side contacts face up by more than {limit:.0f} degrees (the friction angle at "
-                f"friction {friction:g}, plus {SLOPE_MARGIN_DEG:g}): the squeeze would press the object down and it would slip out upwards"
+                f"{SLOPE_REASON} {limit:.0f} degrees (the friction angle at friction {friction:g}, plus "
+                f"{SLOPE_MARGIN_DEG:g}): the squeeze would press the object down and it would slip out upwards"
             )
     if not keep.any():
         return None, reason
     if keep.all():
         return ts, ""
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
-
-
-SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
-SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
 
 
 def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, friction: float) -> np.ndarray:
@@ -262,8 +261,10 @@ def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, frict
     every side contact faces up that much (an upside-down bowl, a dome), nothing holds the
     object against lifting: the squeeze presses it into the table and it slips out upwards.
     Rim contacts (normals facing up by more than 60 degrees) and contacts ``moved`` (G, K) down
-    the side by :func:`_off_the_rim` touch a surface their normal does not describe: they are
-    left out, and a grasp without other contacts is kept."""
+    the side by :func:`_off_the_rim` touch a surface their normal may not describe: they are
+    left out, and a grasp without other contacts is kept. (On a uniform slope a moved upper-edge
+    contact still faces up as steeply: a frustum with a rim contact on its flat top keeps its
+    grasps: a known gap, docs/algorithm.md "Slopes".)"""
     rise = normals @ up  # sine of each normal's tilt above the table plane
     limit = np.sin(np.arctan(friction) + np.radians(SLOPE_MARGIN_DEG))
     side = (rise <= RIM_NORMAL_UP_COS) & ~moved
@@ -459,7 +460,7 @@ def grasp_object(
     )
     if not found:
         log.debug("object %d: no grasp; every frame's reason: %s", object_id, "; ".join(reasons))
-        decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r]
+        decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r or SLOPE_REASON in r]
         reason = (decisive or reasons or ["no grasp hypothesis"])[0]
         if skipped_cut:
             reason += "; the object is cut by the image border, so its other frames that are not round (closing along it, where its extent is unknown) were not tried"

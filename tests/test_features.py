@@ -619,18 +619,19 @@ def test_footprint_narrowest_is_across_a_triangle_s_longest_edge(rng):
 
 
 def test_the_footprint_s_narrowest_width_is_the_last_hypothesis_when_no_other_is_near_it(rng):
-    """A lying triangular prism (12 x 7 cm footprint): its frames close across and along its PCA
-    axis, which lies some 17 degrees off its longest edge; the calipers' narrowest direction
-    (across that edge) is appended last. Without it no closing is within 10 degrees of it."""
+    """A lying triangular prism (12 x 6 cm footprint, 60 mm across its longest edge against 67
+    and 107 mm across the others): its frames close across and along its PCA axis, which lies
+    some 14 degrees off that edge; the calipers' narrowest direction (across it) is appended
+    last. Without it no closing is within 10 degrees of it."""
     from geograspevo.features import NARROWEST_NEW_DEG, _closings, _footprint_narrowest
 
-    corners = np.array([[0.0, 0.0], [0.12, 0.0], [0.02, 0.07]])
+    corners = np.array([[0.0, 0.0], [0.12, 0.0], [0.03, 0.06]])
     w = rng.dirichlet(np.ones(3), size=4000)
     points = np.c_[w @ corners, rng.uniform(0.0, 0.03, size=4000)]
     cam = np.array([0.05, 0.02, 0.8])
     cloud = cam + points * [1, -1, -1]  # seen from above: the camera at the origin, up = -z
     features = object_features(cloud, np.array([0.0, 0.0, -1.0]), 25.0)
-    closings = _closings(features)
+    closings = list(_closings(features))
     narrowest = _footprint_narrowest(features.cloud, features.up)
     assert not features.upright and len(closings) == 3
     assert all(abs(c @ narrowest) < np.cos(np.radians(NARROWEST_NEW_DEG)) for _, c in closings[:-1])

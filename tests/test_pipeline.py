@@ -481,12 +481,16 @@ def test_a_dome_whose_sides_face_up_too_steeply_gets_no_grasp(gripper_name, elev
     gripper = load_gripper(gripper_name)
     (obj,) = detect(dome, gripper, seed=0).objects
     assert obj.status == "no_grasp" and obj.rejected["slope"] > 0, (obj.status, obj.reason, obj.rejected)
+    assert "face up by more than 32 degrees" in obj.reason, obj.reason
     can = _rendered_view(_solid_of_revolution([(0.05, 0.0), (0.05, 0.055)]), elevation)
     (obj,) = detect(can, gripper, seed=0).objects
     assert obj.status == "ok" and obj.rejected["slope"] == 0
 
 
 def test_squeeze_holds_when_one_side_contact_is_not_too_steep():
+    """A level squeeze can lift when one side contact faces up by at most the friction angle plus
+    5 degrees (31.6 degrees at mu = 0.5); rim contacts (up by more than 60 degrees) and contacts
+    moved down the side are left out of the test, and a grasp with no other contact is kept."""
     from geograspevo.pipeline import _squeeze_holds
 
     up = np.array([0.0, 0.0, 1.0])
@@ -500,11 +504,14 @@ def test_squeeze_holds_when_one_side_contact_is_not_too_steep():
         [normal(40, 180), normal(20, 0), normal(40, 10)],  # one contact can push up
         [normal(80, 180), normal(85, 0), normal(70, 10)],  # rim contacts only: their side is unknown
         [normal(40, 180), normal(40, 0), normal(40, 10)],  # as the first, but one contact was moved down
+        [normal(40, 180), normal(20, 0), normal(40, 10)],  # as the second, but its shallow contact was moved down
+        [normal(40, 180), normal(40, 0), normal(40, 10)],  # every contact moved down: nothing to judge
     ])
-    moved = np.zeros((4, 3), dtype=bool)
-    moved[3, 1] = True
-    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 0.5), [False, True, True, False])
-    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 1.0), [True, True, True, True])  # 50 degrees allowed
+    moved = np.zeros((6, 3), dtype=bool)
+    moved[3, 1] = moved[4, 1] = True
+    moved[5] = True
+    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 0.5), [False, True, True, False, False, True])
+    np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 1.0), [True] * 6)  # 50 degrees allowed
 
 
 def test_lying_potted_meat_can_fits_a_parallel_gripper_across_its_narrowest_width(shared_data):
