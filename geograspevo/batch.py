@@ -932,8 +932,10 @@ def _drive(backend, todo: Sequence[BatchJob], job_args, on_outcome, reporter: Re
             done, _ = wait(list(running), timeout=_WAIT_S, return_when=FIRST_COMPLETED)
             broken = []
             for fut in done:
-                job = running.pop(fut)
-                if collect(fut, job):
+                job = running[fut]
+                ok = collect(fut, job)
+                del running[fut]  # only once handed on: a Ctrl-C in between hands it on again below
+                if ok:
                     delivered += 1
                 else:
                     broken.append(job)
@@ -960,6 +962,8 @@ def _drive(backend, todo: Sequence[BatchJob], job_args, on_outcome, reporter: Re
         return False
     except KeyboardInterrupt:
         pass
+    # A Ctrl-C while a finished job was being handed on (its output written, its index line
+    # perhaps not) left it in ``running``: it is handed on again below (the last record wins).
     if backend.local:
         for fut in running:
             fut.cancel()  # only those not started yet

@@ -287,6 +287,41 @@ def test_a_dead_worker_process_fails_its_inputs_and_the_run_goes_on():
     assert backend.restarts == 2
 
 
+
+def test_ctrl_c_while_a_finished_job_is_handed_on_loses_no_record():
+    """A Ctrl-C that lands while a finished job's outcome is being recorded (its output is
+    written, its index line not yet) must not lose it: the job is handed on again. Before,
+    it was already out of the running set, and a real interrupted run could end with one
+    output more than index lines."""
+
+    class DoneBackend:
+        """Every job is finished when submitted."""
+
+        local = True
+
+        def capacity(self):
+            return 2
+
+        def submit(self, job, *args):
+            fut = Future()
+            fut.set_result(batch._Outcome("ok", None, 1, 1, None))
+            return fut
+
+    calls = []
+
+    def on_outcome(job, outcome):
+        calls.append(job.source)
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # the Ctrl-C, inside the first hand-on
+
+    jobs = [BatchJob(f"{name}.pcd") for name in ("a", "b", "c")]
+    interrupted = batch._drive(DoneBackend(), jobs, lambda job: (), on_outcome, batch._LogReporter())
+    assert interrupted
+    first = calls[0]
+    assert calls.count(first) == 2  # handed on again after the interrupt
+    assert "c.pcd" not in calls  # not submitted after the interrupt
+
+
 def test_manifests_csv_and_jsonl_with_an_rgbd_scene(inputs, tmp_path):
     sample = SAMPLES / "synthetic_tabletop"
     (tmp_path / "m.csv").write_text(
