@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, ball_covariances, fit_circle, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter", "normal_radius"]
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +121,12 @@ class GraspFrame:
 
 def _extent(points: np.ndarray, centroid: np.ndarray) -> float:
     return float(np.linalg.norm(points - centroid, axis=1).max())
+
+
+def normal_radius(leaf: float, params: ObjectParams) -> float:
+    """The radius (m) of the ball the normals are estimated over: ``normal_radius_factor`` voxel
+    leaves, at least ``normal_radius_min``."""
+    return max(params.normal_radius_factor * leaf, params.normal_radius_min)
 
 
 def _normal_support(cloud: np.ndarray, radius: float, cache: dict | None = None) -> np.ndarray:
@@ -229,7 +235,7 @@ def object_features(
     if points.shape[0] < 3:  # very small objects: keep every point
         points = cloud
     centroid = points.mean(axis=0)
-    radius = max(params.normal_radius_factor * leaf, params.normal_radius_min)
+    radius = normal_radius(leaf, params)
     cache: dict = {}
     normals, curvature = _normals(points, _normal_support(cloud, radius, cache), radius, centroid)
     if up is None:  # no table: the paper's PCA major axis
@@ -625,7 +631,7 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     like the voxels'; a completed point takes its source's, mirrored), and (M + L,) side labels:
     -1 for voxels, 0 or 1 for outline points. ``predicted`` marks the completed points."""
     extra, predicted = outline_points(features, frame)
-    radius = max(params.normal_radius_factor * features.leaf, params.normal_radius_min)
+    radius = normal_radius(features.leaf, params)
     source = features.cloud[frame.outline]
     support = _normal_support(features.cloud, radius, features.cache)
     normals, curvature = _normals(source, support, radius, features.centroid, _extent(features.points, features.centroid))

@@ -16,7 +16,7 @@ from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
 from .errors import ConfigError, GeometryError
-from .features import camera_outside, iter_grasp_frames, object_features, observed_frame, section_diameter, with_outline
+from .features import camera_outside, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -236,7 +236,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         if not keep.any():
             reason = "every grasp's fingertip stroke would start in space the camera did not see (outside the image), where the object may go on"
     if keep.any() and plane is not None and slopes:
-        friction = params.friction if params.friction is not None else gripper.friction
+        friction = _friction(params, gripper)
         holds = _squeeze_holds(features.normals[idx[keep]], moved[keep] > 0, features.up, friction)
         rejected["slope"] += int((~holds).sum())
         keep[np.flatnonzero(keep)[~holds]] = False
@@ -251,6 +251,11 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     if keep.all():
         return ts, ""
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
+
+
+def _friction(params: DetectParams, gripper: GripperSpec) -> float:
+    """The friction coefficient of the run: ``params.friction`` (``--friction``), else the gripper's."""
+    return params.friction if params.friction is not None else gripper.friction
 
 
 def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, friction: float) -> np.ndarray:
@@ -306,8 +311,7 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
         if ts is not None and not params.keep_colliding:
             # Normals estimated over a ball small against the object tell its sides' slope; over
             # one as wide as a banana's section they are smoothed over its top and do not.
-            normal_radius = max(params.object.normal_radius_factor * feats.leaf, params.object.normal_radius_min)
-            slopes = frame.width >= SLOPE_WIDTH_RADII * normal_radius
+            slopes = frame.width >= SLOPE_WIDTH_RADII * normal_radius(feats.leaf, params.object)
             ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, _levelled(gripper, side, feats.up), slopes)
     return side, ts, stroke_reason, counts
 
@@ -469,7 +473,7 @@ def grasp_object(
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
     kept = _nms(_positions(features, found), gripper.tip_size_m, pool)
     quality_params = QualityParams(
-        friction=params.friction if params.friction is not None else gripper.friction,
+        friction=_friction(params, gripper),
         contact_model=params.contact_model,
         patch_radius_m=PATCH_RADIUS_FRACTION * gripper.tip_size_m,
     )
@@ -738,7 +742,7 @@ def detect(
             "pose_convention": params.pose_convention,
             "keep_colliding": params.keep_colliding,
             "contact_model": params.contact_model,
-            "friction": params.friction if params.friction is not None else gripper.friction,
+            "friction": _friction(params, gripper),
             "filter": dataclasses.asdict(params.filter),
         },
         plane=plane.to_dict() if plane is not None else None,
