@@ -44,6 +44,7 @@ __all__ = [
     "EvalParams",
     "geograsp_variant",
     "object_fits",
+    "squeeze_lines",
     "in_view",
     "execute_grasp",
     "plan_metrics",
@@ -131,7 +132,60 @@ def _finger_span(gripper: GripperSpec) -> float:
     return hi - lo
 
 
-def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
+SQUEEZE_YAW_STEP_DEG = 10.0  # closing directions tried by squeeze_lines, over half a turn
+SQUEEZE_STEP_M = 0.002  # spacing of its lines in height and across the closing direction
+SQUEEZE_MAX_LINES = 64  # at most this many heights, and as many offsets, per direction
+
+
+def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: float) -> tuple[np.ndarray, np.ndarray]:
+    """The horizontal lines along which two fingertips squeezing an object (a mesh resting on
+    the table: vertices in the table frame, z up) would hold it at ``friction``.
+
+    Lines run in directions every ``SQUEEZE_YAW_STEP_DEG`` over half a turn, on a grid of
+    ``SQUEEZE_STEP_M`` in height and across the direction. A line holds when the first surface
+    it meets from either side faces back along it within the friction angle ``atan(friction)``:
+    the two contacts then lie inside each other's friction cones, the two-finger force-closure
+    condition, and a hand closing along the table could squeeze the object there. A flared bowl
+    upside down has none (its wall faces up by 36 degrees everywhere, more than the 26.6 degree
+    cone at friction 0.5), nor has an upright one (its outer wall faces down as steeply).
+
+    Returns each holding line's height above the table and the distance between its two
+    contacts (m), as two 1-D arrays.
+    """
+    from .synth import _raycasting_scene, o3d
+
+    v = np.asarray(vertices_table, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo[:2] + hi[:2])
+    reach = 0.5 * float(np.linalg.norm(hi[:2] - lo[:2])) + 0.01
+    n_z = int(min(SQUEEZE_MAX_LINES, max(1, np.floor(hi[2] / SQUEEZE_STEP_M))))
+    heights = np.linspace(0.5 * SQUEEZE_STEP_M, hi[2] - 0.5 * SQUEEZE_STEP_M, n_z) if hi[2] > SQUEEZE_STEP_M else np.array([0.5 * hi[2]])
+    n_s = int(min(SQUEEZE_MAX_LINES, max(1, np.ceil(2.0 * reach / SQUEEZE_STEP_M))))
+    offsets = np.linspace(-reach, reach, n_s)
+    yaw = np.radians(np.arange(0.0, 180.0, SQUEEZE_YAW_STEP_DEG))
+    d = np.c_[np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)]  # (Y, 3) closing directions
+    across = np.c_[-d[:, 1], d[:, 0], np.zeros_like(yaw)]
+    Y, Z, S = np.meshgrid(np.arange(yaw.size), heights, offsets, indexing="ij")
+    mid = np.c_[centre[0] + across[Y.ravel(), 0] * S.ravel(), centre[1] + across[Y.ravel(), 1] * S.ravel(), Z.ravel()]
+    dirs = d[Y.ravel()]
+    start = np.concatenate([mid - reach * dirs, mid + reach * dirs])
+    ray_dirs = np.concatenate([dirs, -dirs])
+    lib = o3d()
+    scene = _raycasting_scene([(v, triangles)])
+    rays = lib.core.Tensor(np.ascontiguousarray(np.c_[start, ray_dirs], dtype=np.float32))
+    hit = scene.cast_rays(rays)
+    t = hit["t_hit"].numpy().astype(np.float64)
+    normal = hit["primitive_normals"].numpy().astype(np.float64)
+    m = mid.shape[0]
+    cos_cone = np.cos(np.arctan(friction))
+    faces_back = np.abs(np.einsum("ij,ij->i", normal, ray_dirs)) >= cos_cone  # a first hit from outside: either winding
+    ok = np.isfinite(t[:m]) & np.isfinite(t[m:]) & faces_back[:m] & faces_back[m:]
+    width = 2.0 * reach - t[:m] - t[m:]
+    ok &= width > 0
+    return mid[ok, 2], width[ok]
+
+
+def object_fits(vertices_table: np.ndarray, gripper: GripperSpec, squeezes: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
     """Whether an object resting on the table (vertices in the table frame, z up) fits the gripper.
 
     It fits when its narrowest horizontal width (minimum-width direction of its footprint) is
@@ -142,6 +196,11 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     twice that they touch a round section above its widest line, where the squeeze pushes it
     into the table and it slips out as the hand lifts (docs/evaluation.md: a lying 18 mm pen
     lifted in none of 33 such grasps).
+
+    With ``squeezes`` (:func:`squeeze_lines` of the object's mesh), it must also offer a line
+    that holds at a height a fingertip's centre reaches (a radius plus ``TABLE_CLEARANCE_M``)
+    and no wider than the opening: an object no squeeze along the table can hold (a flared bowl)
+    gets no grasp from this hand model, whatever its size.
     """
     from scipy.spatial import ConvexHull, QhullError
 
@@ -158,7 +217,13 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec) -> bool:
     height = float(np.ptp(vertices_table[:, 2]))
     longest = max(height, float(np.ptp(hull @ dirs.T, axis=0).max()))
     high_enough = height >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
-    return narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough
+    if not (narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough):
+        return False
+    if squeezes is None:
+        return True
+    heights, widths = squeezes
+    reachable = heights >= 0.5 * gripper.tip_size_m + TABLE_CLEARANCE_M
+    return bool(np.any(reachable & (widths <= gripper.max_opening_m)))
 
 
 def in_view(vertices_cam: np.ndarray, intrinsics) -> bool:
@@ -414,7 +479,8 @@ def evaluate_scenes(
         for k, placed in enumerate(synthetic.objects, start=1):
             verts_table = placed.vertices_cam @ synthetic.cam2table[:3, :3].T + synthetic.cam2table[:3, 3]
             centroid = placed.obj2cam[:3, 3]
-            truth.append((k, placed, verts_table, centroid, torque_scale(placed.vertices_cam, centroid)))
+            squeezes = squeeze_lines(verts_table, placed.triangles, params.friction)
+            truth.append((k, placed, verts_table, centroid, torque_scale(placed.vertices_cam, centroid), squeezes))
         for spec in specs:
             methods = [("geograspevo", spec, weights)]
             if params.baselines:
@@ -426,7 +492,7 @@ def evaluate_scenes(
                 results[name] = (res, (time.perf_counter() - start) * 1000.0)
             matches = {name: _match(labels_pts, r, n_objects) for name, (r, _) in results.items()}
             rng = np.random.default_rng([params.seed, i, 7])
-            for k, placed, verts_table, centroid, lam in truth:
+            for k, placed, verts_table, centroid, lam, squeezes in truth:
                 visible = int((labels_pts == k).sum())
                 if visible < MIN_VISIBLE_POINTS:
                     continue
@@ -437,7 +503,7 @@ def evaluate_scenes(
                     "gripper": spec.name,
                     "object": placed.name,
                     "visible_points": visible,
-                    "fits": object_fits(verts_table, spec),
+                    "fits": object_fits(verts_table, spec, squeezes),
                     "in_view": in_view(placed.vertices_cam, synthetic.intrinsics),
                 }
                 method_names = list(results) + (["random-antipodal"] if params.baselines else [])

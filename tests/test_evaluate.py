@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geograspevo import load_gripper
-from geograspevo.evaluate import EvalParams, evaluate_scenes, execute_grasp, geograsp_variant, in_view, object_fits, summarise, write_report
+from geograspevo.evaluate import EvalParams, evaluate_scenes, execute_grasp, geograsp_variant, in_view, object_fits, squeeze_lines, summarise, write_report
 from geograspevo.synth import _raycasting_scene
 
 
@@ -58,6 +58,51 @@ def test_object_fits():
     pen = np.array([[x, y, z] for x in (-0.06, 0.06) for y in (-0.009, 0.009) for z in (0.0, 0.018)])
     assert not object_fits(pen, g)  # 18 mm high: a 22 mm tip's centre would sit above its middle
     assert object_fits(pen * [1, 1, 1.5], g)  # 27 mm: at least a tip diameter and two clearances
+
+
+def _frustum(r_bottom, r_top, height, segments=64):
+    """A closed truncated cone standing on z = 0: vertices (2S + 2, 3) and outward triangles."""
+    a = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring = lambda r, z: np.c_[r * np.cos(a), r * np.sin(a), np.full(segments, z)]
+    v = np.vstack([ring(r_bottom, 0.0), ring(r_top, height), [[0, 0, 0], [0, 0, height]]])
+    i, j = np.arange(segments), (np.arange(segments) + 1) % segments
+    b, t = 2 * segments, 2 * segments + 1
+    tri = np.vstack([np.c_[i, j, j + segments], np.c_[i, j + segments, i + segments], np.c_[np.full(segments, b), j, i], np.c_[np.full(segments, t), i + segments, j + segments]])
+    return v, tri
+
+
+def test_squeeze_lines_hold_where_the_wall_is_within_the_friction_cone():
+    g = load_gripper("barrett-bh8")
+    # upright cylinder, 7 cm across: every height holds, across its diameter
+    v, tri = _frustum(0.035, 0.035, 0.16)
+    heights, widths = squeeze_lines(v, tri, 0.5)
+    assert heights.size > 0 and heights.max() > 0.15 and heights.min() < 0.005
+    assert abs(widths.max() - 0.07) < 0.002 and object_fits(v, g, (heights, widths))
+    # walls 20 degrees off vertical: inside the 26.6 degree cone at friction 0.5, not at 0.3
+    v, tri = _frustum(0.035, 0.035 + 0.06 * np.tan(np.radians(20)), 0.06)
+    assert squeeze_lines(v, tri, 0.5)[0].size > 0
+    assert squeeze_lines(v, tri, 0.3)[0].size == 0
+    # an upside-down flared bowl's outer wall: 36 degrees off vertical (54 from the table), no line holds
+    v, tri = _frustum(0.075, 0.035, 0.055)
+    heights, widths = squeeze_lines(v, tri, 0.5)
+    assert heights.size == 0
+    assert object_fits(v, g) and not object_fits(v, g, (heights, widths))  # fits by size, not by squeeze
+    # the same walls facing down (a flared bowl's outside, upright) hold no squeeze either
+    assert squeeze_lines(*_frustum(0.035, 0.075, 0.055), 0.5)[0].size == 0
+
+
+def test_squeeze_lines_reach_and_opening_decide_the_fit():
+    g = load_gripper("robotiq-2f-85")
+    x, y, z = np.meshgrid([0, 0.06], [0, 0.09], [0, 0.12])
+    box = np.stack([x.ravel(), y.ravel(), z.ravel()], 1)
+    from scipy.spatial import ConvexHull
+
+    tri = ConvexHull(box).simplices
+    heights, widths = squeeze_lines(box, tri, 0.5)
+    assert np.isclose(widths.min(), 0.06, atol=1e-4) and object_fits(box, g, (heights, widths))
+    # only lines wider than the opening, or too low for a tip's centre, leave no fit
+    assert not object_fits(box, g, (heights, widths + 0.1))
+    assert not object_fits(box, g, (np.minimum(heights, 0.005), widths))
 
 
 def test_in_view_is_the_whole_object_inside_the_image():
