@@ -13,7 +13,8 @@ import stat
 import struct
 import warnings
 import zlib
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,7 @@ class Intrinsics:
     cx: float
     cy: float
     depth_unit_m: float | None = None  # metres per raw depth unit, if the file says
+    size_assumed: bool = field(default=False, compare=False)  # no size in the file: (2 cx + 1) x (2 cy + 1), replaced by a depth image's own
 
     def __post_init__(self) -> None:
         for key in ("width", "height"):
@@ -628,7 +630,8 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
             "no intrinsics found: expected fx, fy, cx, cy, a 3x3 K, intrinsic_matrix or camera_matrix",
             source=source,
         )
-    if width is None or height is None:
+    assumed = width is None or height is None
+    if assumed:
         width = width if width is not None else int(round(2 * k[0, 2] + 1))
         height = height if height is not None else int(round(2 * k[1, 2] + 1))
         log.info("%s: no image size given, assuming %dx%d", source, width, height)
@@ -644,6 +647,7 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
             cx=float(k[0, 2]),
             cy=float(k[1, 2]),
             depth_unit_m=None if unit is None else float(unit),
+            size_assumed=assumed,
         )
     except ConfigError as err:
         raise ConfigError(err.message, source=source) from None
@@ -907,6 +911,20 @@ def _resolve_folder(folder: Path, color: Any, intrinsics: Any) -> tuple[Path, An
     )
 
 
+def _sized(intr: Intrinsics, width: int, height: int, source: str) -> Intrinsics:
+    """``intr`` with the depth image's size when its file gave none (``size_assumed``: a
+    principal point is rarely the exact centre, so ``2 cx + 1`` was only a guess); unchanged
+    otherwise, so that a stated size that differs stays an error."""
+    if not intr.size_assumed or (width, height) == (intr.width, intr.height):
+        return intr
+    if not (0.0 <= intr.cx <= width and 0.0 <= intr.cy <= height):
+        raise ConfigError(
+            f"the principal point ({intr.cx:g}, {intr.cy:g}) lies outside the {width}x{height} depth image: intrinsics for another resolution?",
+            source=source,
+        )
+    return dataclasses.replace(intr, width=width, height=height, size_assumed=False)
+
+
 def _load_rgbd(path: Path, color: Any, intr: Intrinsics, depth_unit_m: float | None) -> Scene:
     depth = read_image(path)
     unit = depth_unit_m if depth_unit_m is not None else intr.depth_unit_m
@@ -916,6 +934,7 @@ def _load_rgbd(path: Path, color: Any, intr: Intrinsics, depth_unit_m: float | N
         unit = None
     depth_m = _depth_in_metres(depth, unit, str(path))
     h, w = depth_m.shape
+    intr = _sized(intr, w, h, str(path))
     if (w, h) != (intr.width, intr.height):
         raise ConfigError(
             f"intrinsics are for {intr.width}x{intr.height} but the depth image is {w}x{h}", source=str(path)
@@ -952,6 +971,7 @@ def scene_from_depth(depth_m: np.ndarray, intrinsics: Intrinsics, image: np.ndar
     depth_m = np.asarray(depth_m)
     if depth_m.ndim != 2:
         raise InputError(f"depth image must be (H, W), got shape {depth_m.shape}", source=path)
+    intrinsics = _sized(intrinsics, depth_m.shape[1], depth_m.shape[0], path)
     if depth_m.shape != (intrinsics.height, intrinsics.width):
         raise ConfigError(
             f"intrinsics are for {intrinsics.width}x{intrinsics.height} but the depth image is {depth_m.shape[1]}x{depth_m.shape[0]}", source=path

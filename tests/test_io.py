@@ -135,6 +135,24 @@ def test_depth_png_with_colour_and_units(tmp_path):
     assert load_scene(tmp_path / "f").n_points == 48 * 64 - 1
 
 
+def test_intrinsics_without_a_size_take_the_depth_images(tmp_path):
+    """fx, fy, cx, cy alone (a RealSense's principal point is not the exact centre): the image
+    size is the depth image's, not the 2 cx + 1 guess; a stated size that differs stays an error."""
+    _write_png(tmp_path / "d.png", np.full((48, 64), 800, dtype=np.uint16))
+    (tmp_path / "i.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 33.7, "cy": 22.1}))
+    assert load_intrinsics(tmp_path / "i.json").size_assumed
+    scene = load_scene(tmp_path / "d.png", intrinsics=tmp_path / "i.json")
+    assert scene.n_points == 48 * 64 and (scene.intrinsics.width, scene.intrinsics.height) == (64, 48)
+    u = 60.0 * scene.points[:, 0] / scene.points[:, 2] + 33.7  # deprojected with the given cx
+    np.testing.assert_allclose(u, (scene.pixels % 64).astype(float), atol=1e-9)
+    (tmp_path / "far.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 319.5, "cy": 239.5}))
+    with pytest.raises(ConfigError, match="principal point .* outside the 64x48 depth image"):
+        load_scene(tmp_path / "d.png", intrinsics=tmp_path / "far.json")
+    (tmp_path / "sized.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 33.7, "cy": 22.1, "width": 68, "height": 45}))
+    with pytest.raises(ConfigError, match="intrinsics are for 68x45 but the depth image is 64x48"):
+        load_scene(tmp_path / "d.png", intrinsics=tmp_path / "sized.json")
+
+
 def test_depth_errors(tmp_path):
     (tmp_path / "i.json").write_text(json.dumps(INTR))
     _write_png(tmp_path / "small.png", np.full((10, 10), 800, dtype=np.uint16))
