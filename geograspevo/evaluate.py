@@ -504,6 +504,7 @@ def evaluate_scenes(
                     "object": placed.name,
                     "visible_points": visible,
                     "fits": object_fits(verts_table, spec, squeezes),
+                    "fits_by_size": object_fits(verts_table, spec),  # without the squeeze rule
                     "in_view": in_view(placed.vertices_cam, synthetic.intrinsics),
                 }
                 method_names = list(results) + (["random-antipodal"] if params.baselines else [])
@@ -730,9 +731,12 @@ def write_report(
     if rows:
         seen = {(r["scene"], r.get("instance"), r["object"]): r.get("in_view", True) for r in rows}
         cut = sum(not v for v in seen.values())
+        no_squeeze = sum(1 for r in rows if r["method"] == "geograspevo" and r.get("fits_by_size") and not r["fits"])
         parts += [
             f"Objects: {len(seen)} (with at least {MIN_VISIBLE_POINTS} observed points); {cut} cut by the image border, "
-            "not counted in \"grasp found (fits)\" (docs/evaluation.md, \"in view\").",
+            "not counted in \"grasp found (fits)\" (docs/evaluation.md, \"in view\"); "
+            f"{no_squeeze} object views fit a gripper by size but offer it no level squeeze that holds at the run's "
+            "friction, not counted as fitting either (docs/evaluation.md, \"fits\").",
             "",
         ]
         for split in ("held_out", "train"):

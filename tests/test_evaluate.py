@@ -153,6 +153,23 @@ def test_small_run_end_to_end_is_deterministic(tmp_path, shared_data):
         assert (tmp_path / "a" / name).stat().st_size > 0
 
 
+def test_a_flared_bowl_resting_on_an_end_fits_no_hand_and_the_report_says_so(tmp_path):
+    """Scenes of one closed flared frustum (15 cm across, 36 degree walls): resting on either
+    end it fits barrett-bh8 by size but offers no squeeze, so it is not counted as fitting; the
+    report counts such views."""
+    from benchmarks.shapes import write_ply
+
+    v, tri = _frustum(0.035, 0.075, 0.055)
+    (tmp_path / "m").mkdir()
+    write_ply(tmp_path / "m" / "bowl.ply", v, tri)
+    rows = evaluate_scenes(tmp_path / "m", ["barrett-bh8"], EvalParams(n_scenes=3, seed=0, baselines=False))
+    assert rows and all(r["fits_by_size"] for r in rows)
+    assert not any(r["fits"] for r in rows)
+    write_report(rows, tmp_path / "out")
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert f"{len(rows)} object views fit a gripper by size but offer it no level squeeze" in text
+
+
 def test_lift_rate_is_over_objects_at_rest():
     base = {"method": "geograspevo", "found": True, "fits": True, "grasp_found": True, "planned_force_closure": True,
             "executed_force_closure": True, "executed_epsilon": 0.1, "executed_min_friction": 0.2, "planned_max_dist_m": 0.001,
