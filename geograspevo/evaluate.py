@@ -134,53 +134,78 @@ def _finger_span(gripper: GripperSpec) -> float:
 
 SQUEEZE_YAW_STEP_DEG = 10.0  # closing directions tried by squeeze_lines, over half a turn
 SQUEEZE_STEP_M = 0.002  # spacing of its lines in height and across the closing direction
-SQUEEZE_MAX_LINES = 64  # at most this many heights, and as many offsets, per direction
+SQUEEZE_MAX_LINES = 48  # at most this many heights, and as many offsets, per direction
+SQUEEZE_STEP_RADII = 0.3  # with fingertip spheres the grid's step is at least this many tip radii
 
 
-def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: float) -> tuple[np.ndarray, np.ndarray]:
-    """The horizontal lines along which two fingertips squeezing an object (a mesh resting on
-    the table: vertices in the table frame, z up) would hold it at ``friction``.
+def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: float, radius: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The level lines along which two fingertip spheres of ``radius`` (m) squeezing an object (a
+    mesh resting on the table: vertices in the table frame, z up) would hold it at ``friction``.
 
     Lines run in directions every ``SQUEEZE_YAW_STEP_DEG`` over half a turn, on a grid of
-    ``SQUEEZE_STEP_M`` in height and across the direction. A line holds when the first surface
-    it meets from either side faces back along it within the friction angle ``atan(friction)``:
-    the two contacts then lie inside each other's friction cones, the two-finger force-closure
-    condition, and a hand closing along the table could squeeze the object there. A flared bowl
-    upside down has none (its wall faces up by 36 degrees everywhere, more than the 26.6 degree
-    cone at friction 0.5), nor has an upright one (its outer wall faces down as steeply).
+    ``SQUEEZE_STEP_M`` in height and across the direction, their heights from a tip's reach
+    above the table (``radius + TABLE_CLEARANCE_M``) to the object's top. On each line a sphere
+    closes from either side, as the harness's fingers do (:func:`execute_grasp`'s ray bundle),
+    until it touches the mesh. A line holds when both touch normals face back along it within
+    the friction angle ``atan(friction)``: the two contacts then lie inside each other's
+    friction cones, the two-finger force-closure condition. A flared bowl upside down has none
+    (its wall faces up by 36 degrees everywhere, more than the 26.6 degree cone at friction
+    0.5), nor has an upright one (its outer wall faces down as steeply); a round bowl upside down
+    has a short vertical foot ring on top, but a sphere closing on it touches the dome below
+    first. ``radius = 0`` casts plain rays (a point contact) from half a step up.
 
     Returns each holding line's height above the table and the distance between its two
-    contacts (m), as two 1-D arrays.
+    touches along it (m), as two 1-D arrays.
     """
     from .synth import _raycasting_scene, o3d
 
     v = np.asarray(vertices_table, dtype=np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     centre = 0.5 * (lo[:2] + hi[:2])
-    reach = 0.5 * float(np.linalg.norm(hi[:2] - lo[:2])) + 0.01
-    n_z = int(min(SQUEEZE_MAX_LINES, max(1, np.floor(hi[2] / SQUEEZE_STEP_M))))
-    heights = np.linspace(0.5 * SQUEEZE_STEP_M, hi[2] - 0.5 * SQUEEZE_STEP_M, n_z) if hi[2] > SQUEEZE_STEP_M else np.array([0.5 * hi[2]])
-    n_s = int(min(SQUEEZE_MAX_LINES, max(1, np.ceil(2.0 * reach / SQUEEZE_STEP_M))))
+    reach = 0.5 * float(np.linalg.norm(hi[:2] - lo[:2])) + radius + 0.01
+    low = radius + TABLE_CLEARANCE_M if radius > 0 else 0.5 * SQUEEZE_STEP_M
+    if hi[2] < low:
+        return np.zeros(0), np.zeros(0)
+    step = max(SQUEEZE_STEP_M, SQUEEZE_STEP_RADII * radius)  # a sphere averages the surface over its reach anyway
+    n_z = int(min(SQUEEZE_MAX_LINES, max(1, np.floor((hi[2] - low) / step) + 1)))
+    heights = np.linspace(low, max(low, hi[2] - 0.5 * step), n_z)
+    n_s = int(min(SQUEEZE_MAX_LINES, max(1, np.ceil(2.0 * reach / step))))
     offsets = np.linspace(-reach, reach, n_s)
     yaw = np.radians(np.arange(0.0, 180.0, SQUEEZE_YAW_STEP_DEG))
     d = np.c_[np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)]  # (Y, 3) closing directions
     across = np.c_[-d[:, 1], d[:, 0], np.zeros_like(yaw)]
     Y, Z, S = np.meshgrid(np.arange(yaw.size), heights, offsets, indexing="ij")
-    mid = np.c_[centre[0] + across[Y.ravel(), 0] * S.ravel(), centre[1] + across[Y.ravel(), 1] * S.ravel(), Z.ravel()]
-    dirs = d[Y.ravel()]
-    start = np.concatenate([mid - reach * dirs, mid + reach * dirs])
-    ray_dirs = np.concatenate([dirs, -dirs])
+    yi = Y.ravel()
+    mid = np.c_[centre[0] + across[yi, 0] * S.ravel(), centre[1] + across[yi, 1] * S.ravel(), Z.ravel()]
+    m = mid.shape[0]
+    if radius > 0:
+        bundle = [_ray_offsets(dy, radius) for dy in d]
+        ring = np.stack([b[0] for b in bundle])  # (Y, R, 3): the same rings for a direction and its opposite
+        rho = bundle[0][1]
+    else:
+        ring, rho = np.zeros((yaw.size, 1, 3)), np.zeros(1)
+    n_r = rho.size
+    lines = np.concatenate([mid, mid])  # (2m, 3): each line closed from -d, then from +d
+    dirs = np.concatenate([d[yi], -d[yi]])
+    start = (lines - reach * dirs)[:, None, :] + np.concatenate([ring[yi], ring[yi]])  # (2m, R, 3)
     lib = o3d()
     scene = _raycasting_scene([(v, triangles)])
-    rays = lib.core.Tensor(np.ascontiguousarray(np.c_[start, ray_dirs], dtype=np.float32))
-    hit = scene.cast_rays(rays)
-    t = hit["t_hit"].numpy().astype(np.float64)
-    normal = hit["primitive_normals"].numpy().astype(np.float64)
-    m = mid.shape[0]
+    rays = np.concatenate([start, np.broadcast_to(dirs[:, None, :], start.shape)], axis=2).reshape(-1, 6)
+    hit = scene.cast_rays(lib.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
+    t = hit["t_hit"].numpy().astype(np.float64).reshape(2 * m, n_r)
+    normal = hit["primitive_normals"].numpy().astype(np.float64).reshape(2 * m, n_r, 3)
+    travel = t - np.sqrt(np.maximum(radius**2 - rho**2, 0.0))[None, :]  # the sphere centre's travel at each ray's touch
+    travel = np.where(np.isfinite(travel), travel, np.inf)
+    first = np.argmin(travel, axis=1)
+    rows = np.arange(2 * m)
+    touched = np.isfinite(travel[rows, first])
+    n = normal[rows, first]
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-12)[:, None]
     cos_cone = np.cos(np.arctan(friction))
-    faces_back = np.abs(np.einsum("ij,ij->i", normal, ray_dirs)) >= cos_cone  # a first hit from outside: either winding
-    ok = np.isfinite(t[:m]) & np.isfinite(t[m:]) & faces_back[:m] & faces_back[m:]
-    width = 2.0 * reach - t[:m] - t[m:]
+    faces_back = np.abs(np.einsum("ij,ij->i", n, dirs)) >= cos_cone  # the touched side faces the finger: either winding
+    ok = touched[:m] & touched[m:] & faces_back[:m] & faces_back[m:]
+    # the ring offsets are orthogonal to the line: a touch lies t_hit along it from its side's start
+    width = 2.0 * reach - t[rows[:m], first[:m]] - t[rows[m:], first[m:]]
     ok &= width > 0
     return mid[ok, 2], width[ok]
 
@@ -197,10 +222,10 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec, squeezes: tupl
     into the table and it slips out as the hand lifts (docs/evaluation.md: a lying 18 mm pen
     lifted in none of 33 such grasps).
 
-    With ``squeezes`` (:func:`squeeze_lines` of the object's mesh), it must also offer a line
-    that holds at a height a fingertip's centre reaches (a radius plus ``TABLE_CLEARANCE_M``)
-    and no wider than the opening: an object no squeeze along the table can hold (a flared bowl)
-    gets no grasp from this hand model, whatever its size.
+    With ``squeezes`` (:func:`squeeze_lines` of the object's mesh, for this gripper's tip
+    radius), it must also offer a line that holds at a height a fingertip's centre reaches (a
+    radius plus ``TABLE_CLEARANCE_M``) and no wider than the opening: an object no squeeze along
+    the table can hold (a flared bowl) gets no grasp from this hand model, whatever its size.
     """
     from scipy.spatial import ConvexHull, QhullError
 
@@ -479,8 +504,7 @@ def evaluate_scenes(
         for k, placed in enumerate(synthetic.objects, start=1):
             verts_table = placed.vertices_cam @ synthetic.cam2table[:3, :3].T + synthetic.cam2table[:3, 3]
             centroid = placed.obj2cam[:3, 3]
-            squeezes = squeeze_lines(verts_table, placed.triangles, params.friction)
-            truth.append((k, placed, verts_table, centroid, torque_scale(placed.vertices_cam, centroid), squeezes))
+            truth.append((k, placed, verts_table, centroid, torque_scale(placed.vertices_cam, centroid), {}))
         for spec in specs:
             methods = [("geograspevo", spec, weights)]
             if params.baselines:
@@ -496,6 +520,10 @@ def evaluate_scenes(
                 visible = int((labels_pts == k).sum())
                 if visible < MIN_VISIBLE_POINTS:
                     continue
+                by_size = object_fits(verts_table, spec)
+                radius = 0.5 * spec.tip_size_m
+                if by_size and radius not in squeezes:  # one sweep per tip size, only for objects that fit by size
+                    squeezes[radius] = squeeze_lines(verts_table, placed.triangles, params.friction, radius)
                 base = {
                     "scene": i,
                     "instance": k,  # the object's label in its scene: one mesh may be drawn twice
@@ -503,8 +531,8 @@ def evaluate_scenes(
                     "gripper": spec.name,
                     "object": placed.name,
                     "visible_points": visible,
-                    "fits": object_fits(verts_table, spec, squeezes),
-                    "fits_by_size": object_fits(verts_table, spec),  # without the squeeze rule
+                    "fits": by_size and object_fits(verts_table, spec, squeezes[radius]),
+                    "fits_by_size": by_size,  # without the squeeze rule
                     "in_view": in_view(placed.vertices_cam, synthetic.intrinsics),
                 }
                 method_names = list(results) + (["random-antipodal"] if params.baselines else [])

@@ -91,6 +91,22 @@ def test_squeeze_lines_hold_where_the_wall_is_within_the_friction_cone():
     assert squeeze_lines(*_frustum(0.035, 0.075, 0.055), 0.5)[0].size == 0
 
 
+def test_squeeze_lines_close_fingertip_spheres():
+    """A 36 degree dome with a 5 mm vertical ring on top: a ray holds on the ring, a 25 mm
+    fingertip closing at the ring's height touches the dome's slope first and does not."""
+    from benchmarks.shapes import revolve
+
+    v, tri = revolve([(0.0, 0.0), (0.075, 0.0), (0.035, 0.055), (0.035, 0.06), (0.0, 0.06)])
+    heights, _ = squeeze_lines(v, tri, 0.5)
+    assert heights.size and heights.min() > 0.054  # only on the ring
+    assert squeeze_lines(v, tri, 0.5, radius=0.0125)[0].size == 0
+    # on an upright cylinder the spheres hold from a tip's reach above the table to the top
+    v, tri = _frustum(0.035, 0.035, 0.16)
+    heights, widths = squeeze_lines(v, tri, 0.5, radius=0.0125)
+    assert np.isclose(heights.min(), 0.0125 + 0.002) and heights.max() > 0.15
+    assert abs(widths.max() - 0.07) < 0.002
+
+
 def test_squeeze_lines_reach_and_opening_decide_the_fit():
     g = load_gripper("robotiq-2f-85")
     x, y, z = np.meshgrid([0, 0.06], [0, 0.09], [0, 0.12])
