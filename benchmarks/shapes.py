@@ -6,6 +6,8 @@ can (007), a slim chips can and a 18 mm marker (040), a 64 mm ball, and three so
 revolution: a bottle with a neck, an open cup with 4 mm walls and a flared bowl. None of
 the defaults was tuned on them, so ``geograspevo evaluate --meshes OUT_DIR`` on them is a check
 on shapes the seven shared meshes do not cover (docs/evaluation.md, "Shapes not tuned on").
+``python -m benchmarks.shapes OUT_DIR round_bowl`` writes an extra one by name: a YCB-like
+round bowl (024), outside the default ten so that their figures stay comparable.
 """
 
 from __future__ import annotations
@@ -80,6 +82,19 @@ def sphere(radius: float, rings: int = 24) -> tuple[np.ndarray, np.ndarray]:
     return revolve([(float(radius * np.sin(p)) if 0 < i < rings else 0.0, float(radius * (1 - np.cos(p)))) for i, p in enumerate(phi)])
 
 
+def round_bowl(rim_radius: float = 0.08, height: float = 0.055, wall: float = 0.004, foot_radius: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+    """A YCB-like bowl: a spherical cap ``2 rim_radius`` across and ``height`` high (its outer
+    sphere through the rim and the bottom centre), walls ``wall`` thick, standing on a flat foot
+    of ``foot_radius``. At the 160 mm default its outer wall faces down by 21 degrees at the rim
+    and more further down."""
+    rs = (rim_radius**2 + height**2) / (2.0 * height)
+    outer = [(rs * np.sin(a), rs - rs * np.cos(a)) for a in np.linspace(np.arcsin(foot_radius / rs), np.arcsin(rim_radius / rs), 14)]
+    ri = rs - wall
+    rim_in = float(np.sqrt(ri**2 - (rs - height) ** 2))
+    inner = [(ri * np.sin(a), rs - ri * np.cos(a)) for a in np.linspace(np.arcsin(rim_in / ri), 0.05, 12)]
+    return revolve([(0.0, 0.0), (foot_radius, 0.0), *[(float(r), float(z)) for r, z in outer + inner], (0.0, rs - ri)])
+
+
 def _outward(v: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Triangles flipped, if need be, so that the enclosed volume is positive (normals outward)."""
     volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0
@@ -98,6 +113,10 @@ SHAPES = {
     "cup": lambda: revolve(_CUP),
     "bowl": lambda: revolve(_BOWL),
 }
+# Written only when asked for by name (the default set, and every figure measured on it, stays the ten above).
+EXTRA_SHAPES = {
+    "round_bowl": round_bowl,
+}
 
 
 def write_ply(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
@@ -113,15 +132,17 @@ def write_ply(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        print("usage: python -m benchmarks.shapes OUT_DIR", file=sys.stderr)
+    known = {**SHAPES, **EXTRA_SHAPES}
+    if not args or any(name not in known for name in args[1:]):
+        print(f"usage: python -m benchmarks.shapes OUT_DIR [NAME ...]  (names: {', '.join(known)}; default: the first {len(SHAPES)})", file=sys.stderr)
         return 2
     out = Path(args[0])
     out.mkdir(parents=True, exist_ok=True)
-    for name, make in SHAPES.items():
+    chosen = {name: known[name] for name in args[1:]} if len(args) > 1 else SHAPES
+    for name, make in chosen.items():
         write_ply(out / f"{name}.ply", *make())
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    log.info("wrote %d meshes to %s", len(SHAPES), out)
+    log.info("wrote %d meshes to %s", len(chosen), out)
     return 0
 
 

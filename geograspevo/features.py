@@ -453,6 +453,7 @@ def _walls_below(
 
 
 EQUATOR_MIN_POINTS = 30  # a widest line is fitted to a grasping slice of at least this many points
+INSIDE_WALL_COS = 0.5  # an outline normal facing back across the object by more than this is a thin wall's inside, turned over
 
 
 def _round_sides(
@@ -628,8 +629,10 @@ def outline_points(features: ObjectFeatures, frame: GraspFrame) -> tuple[np.ndar
 
 def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> tuple[ObjectFeatures, np.ndarray]:
     """The features with the frame's outline points appended (normals and curvature estimated
-    like the voxels'; a completed point takes its source's, mirrored), and (M + L,) side labels:
-    -1 for voxels, 0 or 1 for outline points. ``predicted`` marks the completed points."""
+    like the voxels'; a completed point takes its source's, mirrored; a normal that faces back
+    across the object by more than ``INSIDE_WALL_COS`` along the closing line is turned over, a
+    thin wall's outside), and (M + L,) side labels: -1 for voxels, 0 or 1 for outline points.
+    ``predicted`` marks the completed points."""
     extra, predicted = outline_points(features, frame)
     radius = normal_radius(features.leaf, params)
     source = features.cloud[frame.outline]
@@ -652,6 +655,12 @@ def with_outline(features: ObjectFeatures, frame: GraspFrame, params: ObjectPara
     if eq.any():  # on the widest line the surface faces along the closing line
         normals[eq] = np.where(frame.outline_side[eq] == 1, 1.0, -1.0)[:, None] * frame.closing
         curvature[eq] = float(np.median(features.curvature))
+    # An outline point is its slab's extreme along the closing line, where a closed surface faces
+    # out. A normal that faces back in, steeply, was estimated over a thin wall's inside (a bowl
+    # or cup seen from above, its outer wall unseen): the outer face is parallel to it.
+    outward = np.where(frame.outline_side == 1, 1.0, -1.0)[:, None] * frame.closing
+    inside = (np.einsum("ij,ij->i", normals, outward) < -INSIDE_WALL_COS) & ~eq
+    normals[inside] = -normals[inside]
     points = np.vstack([features.points, extra])
     side = np.r_[np.full(features.n_voxels, -1, dtype=np.int64), frame.outline_side]
     augmented = dataclasses.replace(

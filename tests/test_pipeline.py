@@ -535,3 +535,28 @@ def test_lying_potted_meat_can_fits_a_parallel_gripper_across_its_narrowest_widt
     obj = result.objects[j]
     assert iou > 0.9 and obj.status == "ok", obj.reason
     assert obj.grasps[0].width_m <= gripper.max_opening_m
+
+
+def _round_bowl():
+    from benchmarks.shapes import round_bowl
+
+    return round_bowl()
+
+
+@pytest.mark.parametrize("gripper_name, elevation", [("barrett-bh8", 75), ("barrett-bh8", 55), ("onrobot-rg6", 75)])
+def test_an_upright_bowl_seen_from_above_is_squeezed_across_its_rim(gripper_name, elevation):
+    """From above, an upright bowl shows its inside: the extremes of its outline lie on the rim,
+    and their normals, estimated over the inner wall, face inwards, towards the other side. Its
+    outer wall, unseen, is parallel to the inner one just below the rim, so those normals are
+    turned outwards (docs/algorithm.md section 4a, item 9); before that the
+    fingers had no candidate ("object too small for this gripper") in these views."""
+    bowl = _rendered_view(_round_bowl(), elevation)
+    gripper = load_gripper(gripper_name)
+    (obj,) = detect(bowl, gripper, seed=0).objects
+    assert obj.status == "ok", obj.reason
+    c = np.array([x.position for x in obj.grasps[0].contacts])
+    n = np.array([x.normal for x in obj.grasps[0].contacts])
+    closing = c[1:].mean(axis=0) - c[0]
+    assert 0.14 <= np.linalg.norm(closing) <= 0.17  # across the 160 mm rim
+    closing /= np.linalg.norm(closing)
+    assert n[0] @ closing < -0.5 and all(v @ closing > 0.5 for v in n[1:])  # every normal faces out, away from the others

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.shapes import SHAPES, box, main, revolve
+from benchmarks.shapes import EXTRA_SHAPES, SHAPES, box, main, revolve
 from geograspevo.synth import load_mesh
 
 
@@ -23,9 +23,9 @@ def _volume(v: np.ndarray, t: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0)
 
 
-@pytest.mark.parametrize("name", sorted(SHAPES))
+@pytest.mark.parametrize("name", sorted(SHAPES) + sorted(EXTRA_SHAPES))
 def test_shape_is_closed_and_outward(name):
-    v, t = SHAPES[name]()
+    v, t = {**SHAPES, **EXTRA_SHAPES}[name]()
     assert np.all(_edge_counts(t) == 2)  # every edge shared by exactly two triangles: watertight
     assert _directed_unique(t)  # consistently wound
     assert _volume(v, t) > 0  # outward winding
@@ -63,3 +63,8 @@ def test_main_writes_loadable_meshes(tmp_path):
     extent = np.ptp(mug.vertices, axis=0)
     assert extent == pytest.approx([0.084, 0.084, 0.095], abs=1e-3)
     assert main([]) == 2  # usage
+    assert main([str(tmp_path / "extra"), "nosuch"]) == 2
+    assert main([str(tmp_path / "extra"), "round_bowl"]) == 0  # by name only
+    bowl = load_mesh(tmp_path / "extra" / "round_bowl.ply")
+    assert np.ptp(bowl.vertices, axis=0) == pytest.approx([0.16, 0.16, 0.055], abs=1e-3)
+    assert not (tmp_path / "round_bowl.ply").exists()
