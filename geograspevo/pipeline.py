@@ -43,7 +43,7 @@ TILTED_ABOVE_M = 0.003  # such a contact this much above the grasp's side contac
 OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within this of an observed point
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
-SLOPE_REASON = "every grasp's side contacts face up by more than"
+SLOPE_REASON = "every grasp's side contacts face up or down by more than"
 SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
 
 
@@ -244,7 +244,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
             limit = np.degrees(np.arctan(friction)) + SLOPE_MARGIN_DEG
             reason = (
                 f"{SLOPE_REASON} {limit:.0f} degrees (the friction angle at friction {friction:g}, plus "
-                f"{SLOPE_MARGIN_DEG:g}): the squeeze would press the object down and it would slip out upwards"
+                f"{SLOPE_MARGIN_DEG:g}): a level squeeze would press the object into the table, or lift it out of the hand, and it would slip"
             )
     if not keep.any():
         return None, reason
@@ -262,9 +262,11 @@ def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, frict
     """(G,) whether the (G, K, 3) contact normals of G grasps let a level squeeze lift the object.
 
     A fingertip pressing on a surface that faces up by more than the friction angle can only
-    push the object down (its force lies in its friction cone about the inward normal). When
-    every side contact faces up that much (an upside-down bowl, a dome), nothing holds the
-    object against lifting: the squeeze presses it into the table and it slips out upwards.
+    push the object down (its force lies in its friction cone about the inward normal), and on
+    one that faces down that steeply only up. When every side contact faces up that much (an
+    upside-down bowl, a dome), nothing holds the object against lifting: the squeeze presses it
+    into the table and it slips out upwards; when every one faces down that much (a flared
+    bowl's outside, upright), the squeeze pushes it up out of the hand.
     Rim contacts (normals facing up by more than 60 degrees) and contacts ``moved`` (G, K) down
     the side by :func:`_off_the_rim` touch a surface their normal may not describe: they are
     left out, and a grasp without other contacts is kept. (On a uniform slope a moved upper-edge
@@ -273,7 +275,7 @@ def _squeeze_holds(normals: np.ndarray, moved: np.ndarray, up: np.ndarray, frict
     rise = normals @ up  # sine of each normal's tilt above the table plane
     limit = np.sin(np.arctan(friction) + np.radians(SLOPE_MARGIN_DEG))
     side = (rise <= RIM_NORMAL_UP_COS) & ~moved
-    return ~side.any(axis=1) | (side & (rise <= limit)).any(axis=1)
+    return ~side.any(axis=1) | (side & (np.abs(rise) <= limit)).any(axis=1)
 
 
 def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[str, int]) -> str:

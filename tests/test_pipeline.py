@@ -481,7 +481,7 @@ def test_a_dome_whose_sides_face_up_too_steeply_gets_no_grasp(gripper_name, elev
     gripper = load_gripper(gripper_name)
     (obj,) = detect(dome, gripper, seed=0).objects
     assert obj.status == "no_grasp" and obj.rejected["slope"] > 0, (obj.status, obj.reason, obj.rejected)
-    assert "face up by more than 32 degrees" in obj.reason, obj.reason
+    assert "face up or down by more than 32 degrees" in obj.reason, obj.reason
     can = _rendered_view(_solid_of_revolution([(0.05, 0.0), (0.05, 0.055)]), elevation)
     (obj,) = detect(can, gripper, seed=0).objects
     assert obj.status == "ok" and obj.rejected["slope"] == 0
@@ -512,6 +512,12 @@ def test_squeeze_holds_when_one_side_contact_is_not_too_steep():
     moved[5] = True
     np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 0.5), [False, True, True, False, False, True])
     np.testing.assert_array_equal(_squeeze_holds(normals, moved, up, 1.0), [True] * 6)  # 50 degrees allowed
+    # facing down as steeply (a flared bowl's outside, upright) holds no more: the squeeze lifts it out
+    down = normals.copy()
+    down[:, :, 2] *= -1.0
+    side_only = np.zeros((6, 3), dtype=bool)
+    np.testing.assert_array_equal(_squeeze_holds(down[:2], side_only[:2], up, 0.5), [False, True])
+    np.testing.assert_array_equal(_squeeze_holds(down[:2], side_only[:2], up, 1.0), [True, True])
 
 
 def test_lying_potted_meat_can_fits_a_parallel_gripper_across_its_narrowest_width(shared_data):
