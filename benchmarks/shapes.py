@@ -6,8 +6,9 @@ can (007), a slim chips can and a 18 mm marker (040), a 64 mm ball, and three so
 revolution: a bottle with a neck, an open cup with 4 mm walls and a flared bowl. None of
 the defaults was tuned on them, so ``geograspevo evaluate --meshes OUT_DIR`` on them is a check
 on shapes the seven shared meshes do not cover (docs/evaluation.md, "Shapes not tuned on").
-``python -m benchmarks.shapes OUT_DIR round_bowl`` writes an extra one by name: a YCB-like
-round bowl (024), outside the default ten so that their figures stay comparable.
+``python -m benchmarks.shapes OUT_DIR round_bowl mug`` writes extra ones by name: a YCB-like
+round bowl (024) and a mug with a handle (025), outside the default ten so that their figures
+stay comparable.
 """
 
 from __future__ import annotations
@@ -95,6 +96,32 @@ def round_bowl(rim_radius: float = 0.08, height: float = 0.055, wall: float = 0.
     return revolve([(0.0, 0.0), (foot_radius, 0.0), *[(float(r), float(z)) for r, z in outer + inner], (0.0, rs - ri)])
 
 
+def mug(handle_radius: float = 0.028, handle_tube: float = 0.006, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """The cup (``_CUP``: 84 mm across, 95 mm high, 4 mm walls) with a D-shaped handle: half a
+    torus of ``handle_radius`` about a point 50 mm up the wall, its tube ``handle_tube`` thick,
+    reaching 28 mm out from the wall (like YCB's mug, 025). Two closed meshes in one (the
+    handle's capped ends sink into the wall); rendering and ray casting need no union."""
+    cv, ct = revolve(_CUP)
+    u = np.linspace(-np.pi / 2, np.pi / 2, segments)  # from the lower attachment round to the upper one
+    w = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    uu, ww = np.meshgrid(u, w, indexing="ij")
+    reach = handle_radius + handle_tube * np.cos(ww)
+    hv = np.c_[(0.036 + reach * np.cos(uu)).ravel(), (handle_tube * np.sin(ww)).ravel(), (0.05 + reach * np.sin(uu)).ravel()]
+    nw = w.size
+    tris = []
+    for i in range(segments - 1):
+        for j in range(nw):
+            a, b, c, d = i * nw + j, i * nw + (j + 1) % nw, (i + 1) * nw + j, (i + 1) * nw + (j + 1) % nw
+            tris += [[a, b, d], [a, d, c]]
+    caps = []
+    for end in (0, segments - 1):
+        centre = len(hv) + len(caps)
+        caps.append(hv[end * nw:(end + 1) * nw].mean(axis=0))
+        tris += [[centre, end * nw + (j + 1) % nw, end * nw + j] if end == 0 else [centre, end * nw + j, end * nw + (j + 1) % nw] for j in range(nw)]
+    hv = np.vstack([hv, caps])
+    return np.vstack([cv, hv]), np.vstack([ct, _outward(hv, np.asarray(tris, dtype=np.int64)) + len(cv)])
+
+
 def _outward(v: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Triangles flipped, if need be, so that the enclosed volume is positive (normals outward)."""
     volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0
@@ -116,6 +143,7 @@ SHAPES = {
 # Written only when asked for by name (the default set, and every figure measured on it, stays the ten above).
 EXTRA_SHAPES = {
     "round_bowl": round_bowl,
+    "mug": mug,
 }
 
 
