@@ -99,8 +99,9 @@ def round_bowl(rim_radius: float = 0.08, height: float = 0.055, wall: float = 0.
 def mug(handle_radius: float = 0.028, handle_tube: float = 0.006, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """The cup (``_CUP``: 84 mm across, 95 mm high, 4 mm walls) with a D-shaped handle: half a
     torus of ``handle_radius`` about a point 50 mm up the wall, its tube ``handle_tube`` thick,
-    reaching 28 mm out from the wall (like YCB's mug, 025). Two closed meshes in one (the
-    handle's capped ends sink into the wall); rendering and ray casting need no union."""
+    reaching 28 mm out from the wall (like YCB's mug, 025). Two closed meshes in one: the
+    handle's capped ends pass through the 4 mm wall and stand up to 1.75 mm into the cup, stubs
+    a view from above may show; rendering and ray casting need no union."""
     cv, ct = revolve(_CUP)
     u = np.linspace(-np.pi / 2, np.pi / 2, segments)  # from the lower attachment round to the upper one
     w = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)

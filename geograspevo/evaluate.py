@@ -142,9 +142,12 @@ def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: f
     """The level lines along which two fingertip spheres of ``radius`` (m) squeezing an object (a
     mesh resting on the table: vertices in the table frame, z up) would hold it at ``friction``.
 
-    Lines run in directions every ``SQUEEZE_YAW_STEP_DEG`` over half a turn, on a grid of
-    ``SQUEEZE_STEP_M`` in height and across the direction, their heights from a tip's reach
-    above the table (``radius + TABLE_CLEARANCE_M``) to the object's top. On each line a sphere
+    Lines run in directions every ``SQUEEZE_YAW_STEP_DEG`` over half a turn (every friction angle,
+    if that is smaller, at least 1 degree), on a grid in height and across the direction of
+    ``SQUEEZE_STEP_M`` or ``SQUEEZE_STEP_RADII`` tip radii, whichever is more, coarsened so that
+    neither count exceeds ``SQUEEZE_MAX_LINES`` (about 6 mm across a 160 mm bowl for a 25 mm tip),
+    their heights from a tip's reach above the table (``radius + TABLE_CLEARANCE_M``) to the
+    object's top. On each line a sphere
     closes from either side, as the harness's fingers do (:func:`execute_grasp`'s ray bundle),
     until it touches the mesh. A line holds when both touch normals face back along it within
     the friction angle ``atan(friction)``: the two contacts then lie inside each other's
@@ -171,7 +174,9 @@ def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: f
     heights = np.linspace(low, max(low, hi[2] - 0.5 * step), n_z)
     n_s = int(min(SQUEEZE_MAX_LINES, max(1, np.ceil(2.0 * reach / step))))
     offsets = np.linspace(-reach, reach, n_s)
-    yaw = np.radians(np.arange(0.0, 180.0, SQUEEZE_YAW_STEP_DEG))
+    # directions no further apart than the friction angle, so that a face is never more than half of it off one
+    yaw_step = min(SQUEEZE_YAW_STEP_DEG, max(1.0, float(np.degrees(np.arctan(friction)))))
+    yaw = np.radians(np.arange(0.0, 180.0, yaw_step))
     d = np.c_[np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)]  # (Y, 3) closing directions
     across = np.c_[-d[:, 1], d[:, 0], np.zeros_like(yaw)]
     Y, Z, S = np.meshgrid(np.arange(yaw.size), heights, offsets, indexing="ij")
@@ -759,11 +764,11 @@ def write_report(
     if rows:
         seen = {(r["scene"], r.get("instance"), r["object"]): r.get("in_view", True) for r in rows}
         cut = sum(not v for v in seen.values())
-        no_squeeze = sum(1 for r in rows if r["method"] == "geograspevo" and r.get("fits_by_size") and not r["fits"])
+        no_squeeze = sum(1 for r in rows if r["method"] == "geograspevo" and r.get("in_view", True) and r.get("fits_by_size") and not r["fits"])
         parts += [
             f"Objects: {len(seen)} (with at least {MIN_VISIBLE_POINTS} observed points); {cut} cut by the image border, "
             "not counted in \"grasp found (fits)\" (docs/evaluation.md, \"in view\"); "
-            f"{no_squeeze} object views fit a gripper by size but offer it no level squeeze that holds at the run's "
+            f"{no_squeeze} object-gripper pairs in view fit by size but offer no level squeeze that holds at the run's "
             "friction, not counted as fitting either (docs/evaluation.md, \"fits\").",
             "",
         ]

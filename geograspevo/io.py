@@ -630,8 +630,8 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
             "no intrinsics found: expected fx, fy, cx, cy, a 3x3 K, intrinsic_matrix or camera_matrix",
             source=source,
         )
-    assumed = width is None or height is None
-    if assumed:
+    assumed = width is None and height is None  # one size stated: the other is guessed, and both must match
+    if width is None or height is None:
         width = width if width is not None else int(round(2 * k[0, 2] + 1))
         height = height if height is not None else int(round(2 * k[1, 2] + 1))
         log.info("%s: no image size given, assuming %dx%d", source, width, height)
@@ -861,6 +861,8 @@ def load_scene(
             image = image.reshape(organised[1], organised[0], 3)
     if intrinsics is not None:
         est = load_intrinsics(intrinsics)
+        if organised is not None:  # an organised cloud's own size replaces a guessed one
+            est = _sized(est, organised[0], organised[1], str(path))
     return Scene(
         points=points,
         colors=colors,
@@ -911,16 +913,23 @@ def _resolve_folder(folder: Path, color: Any, intrinsics: Any) -> tuple[Path, An
     )
 
 
+PRINCIPAL_OFFSET_SHARE = 0.15  # without a stated size, a principal point this far (share of the image size) from the centre is refused
+
+
 def _sized(intr: Intrinsics, width: int, height: int, source: str) -> Intrinsics:
     """``intr`` with the depth image's size when its file gave none (``size_assumed``: a
     principal point is rarely the exact centre, so ``2 cx + 1`` was only a guess); unchanged
-    otherwise, so that a stated size that differs stays an error."""
+    otherwise, so that a stated size that differs stays an error. A principal point more than
+    ``PRINCIPAL_OFFSET_SHARE`` of the image from its centre means intrinsics for another
+    resolution (1280x720 ones on a 640x480 image): an error."""
     if not intr.size_assumed or (width, height) == (intr.width, intr.height):
         return intr
-    if not (0.0 <= intr.cx <= width and 0.0 <= intr.cy <= height):
+    if abs(intr.cx - 0.5 * (width - 1)) > PRINCIPAL_OFFSET_SHARE * width or abs(intr.cy - 0.5 * (height - 1)) > PRINCIPAL_OFFSET_SHARE * height:
         raise ConfigError(
-            f"the principal point ({intr.cx:g}, {intr.cy:g}) lies outside the {width}x{height} depth image: intrinsics for another resolution?",
+            f"the principal point ({intr.cx:g}, {intr.cy:g}) is far from the centre of the {width}x{height} depth image: "
+            "intrinsics for another resolution?",
             source=source,
+            hint="state the image's width and height in the intrinsics file",
         )
     return dataclasses.replace(intr, width=width, height=height, size_assumed=False)
 

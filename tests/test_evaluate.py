@@ -107,6 +107,19 @@ def test_squeeze_lines_close_fingertip_spheres():
     assert abs(widths.max() - 0.07) < 0.002
 
 
+def test_squeeze_lines_at_low_friction_try_directions_within_the_friction_angle():
+    """A box turned 5 degrees off the 10-degree grid of directions: at friction 0.05 (a 2.9
+    degree cone) only directions that close finer than the friction angle find its faces."""
+    from scipy.spatial import ConvexHull
+
+    x, y, z = np.meshgrid([-0.03, 0.03], [-0.045, 0.045], [0.0, 0.12])
+    box = np.stack([x.ravel(), y.ravel(), z.ravel()], 1)
+    a = np.radians(5.0)
+    box = box @ np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]).T
+    heights, widths = squeeze_lines(box, ConvexHull(box).simplices, 0.05, radius=0.0125)
+    assert heights.size > 0 and np.isclose(widths.min(), 0.06, atol=2e-3)
+
+
 def test_squeeze_lines_reach_and_opening_decide_the_fit():
     g = load_gripper("robotiq-2f-85")
     x, y, z = np.meshgrid([0, 0.06], [0, 0.09], [0, 0.12])
@@ -183,7 +196,8 @@ def test_a_flared_bowl_resting_on_an_end_fits_no_hand_and_the_report_says_so(tmp
     assert not any(r["fits"] for r in rows)
     write_report(rows, tmp_path / "out")
     text = (tmp_path / "out" / "report.md").read_text()
-    assert f"{len(rows)} object views fit a gripper by size but offer it no level squeeze" in text
+    in_view = sum(1 for r in rows if r["in_view"])
+    assert f"{in_view} object-gripper pairs in view fit by size but offer no level squeeze" in text
 
 
 def test_lift_rate_is_over_objects_at_rest():

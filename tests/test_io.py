@@ -146,8 +146,17 @@ def test_intrinsics_without_a_size_take_the_depth_images(tmp_path):
     u = 60.0 * scene.points[:, 0] / scene.points[:, 2] + 33.7  # deprojected with the given cx
     np.testing.assert_allclose(u, (scene.pixels % 64).astype(float), atol=1e-9)
     (tmp_path / "far.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 319.5, "cy": 239.5}))
-    with pytest.raises(ConfigError, match="principal point .* outside the 64x48 depth image"):
+    with pytest.raises(ConfigError, match="principal point .* far from the centre of the 64x48 depth image"):
         load_scene(tmp_path / "d.png", intrinsics=tmp_path / "far.json")
+    # intrinsics for twice the resolution: the principal point lies inside the image, but far off its centre
+    (tmp_path / "double.json").write_text(json.dumps({"fx": 120.0, "fy": 122.0, "cx": 63.5, "cy": 47.5}))
+    with pytest.raises(ConfigError, match="another resolution"):
+        load_scene(tmp_path / "d.png", intrinsics=tmp_path / "double.json")
+    # a width stated without a height: the stated width must match
+    (tmp_path / "width.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 33.7, "cy": 23.5, "width": 68}))
+    assert not load_intrinsics(tmp_path / "width.json").size_assumed
+    with pytest.raises(ConfigError, match="intrinsics are for 68x48 but the depth image is 64x48"):
+        load_scene(tmp_path / "d.png", intrinsics=tmp_path / "width.json")
     (tmp_path / "sized.json").write_text(json.dumps({"fx": 60.0, "fy": 61.0, "cx": 33.7, "cy": 22.1, "width": 68, "height": 45}))
     with pytest.raises(ConfigError, match="intrinsics are for 68x45 but the depth image is 64x48"):
         load_scene(tmp_path / "d.png", intrinsics=tmp_path / "sized.json")
