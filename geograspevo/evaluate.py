@@ -45,6 +45,7 @@ __all__ = [
     "geograsp_variant",
     "object_fits",
     "squeeze_lines",
+    "squeeze_fits",
     "in_view",
     "execute_grasp",
     "plan_metrics",
@@ -160,7 +161,7 @@ def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: f
     Returns each holding line's height above the table and the distance between its two
     touches along it (m), as two 1-D arrays.
     """
-    from .synth import _raycasting_scene, o3d
+    from .synth import _raycasting_scene
 
     v = np.asarray(vertices_table, dtype=np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
@@ -183,24 +184,15 @@ def squeeze_lines(vertices_table: np.ndarray, triangles: np.ndarray, friction: f
     yi = Y.ravel()
     mid = np.c_[centre[0] + across[yi, 0] * S.ravel(), centre[1] + across[yi, 1] * S.ravel(), Z.ravel()]
     m = mid.shape[0]
+    # one bundle per direction (the same rings serve a direction and its opposite); a point contact is one ray
     if radius > 0:
-        bundle = [_ray_offsets(dy, radius) for dy in d]
-        ring = np.stack([b[0] for b in bundle])  # (Y, R, 3): the same rings for a direction and its opposite
-        rho = bundle[0][1]
+        ring, rho = np.stack([_ray_offsets(dy, radius)[0] for dy in d]), _ray_offsets(d[0], radius)[1]
     else:
         ring, rho = np.zeros((yaw.size, 1, 3)), np.zeros(1)
-    n_r = rho.size
-    lines = np.concatenate([mid, mid])  # (2m, 3): each line closed from -d, then from +d
-    dirs = np.concatenate([d[yi], -d[yi]])
-    start = (lines - reach * dirs)[:, None, :] + np.concatenate([ring[yi], ring[yi]])  # (2m, R, 3)
-    lib = o3d()
-    scene = _raycasting_scene([(v, triangles)])
-    rays = np.concatenate([start, np.broadcast_to(dirs[:, None, :], start.shape)], axis=2).reshape(-1, 6)
-    hit = scene.cast_rays(lib.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
-    t = hit["t_hit"].numpy().astype(np.float64).reshape(2 * m, n_r)
-    normal = hit["primitive_normals"].numpy().astype(np.float64).reshape(2 * m, n_r, 3)
-    travel = t - np.sqrt(np.maximum(radius**2 - rho**2, 0.0))[None, :]  # the sphere centre's travel at each ray's touch
-    travel = np.where(np.isfinite(travel), travel, np.inf)
+    dirs = np.concatenate([d[yi], -d[yi]])  # (2m, 3): each line closed from -d, then from +d
+    starts = np.concatenate([mid, mid]) - reach * dirs
+    bundles = (np.concatenate([ring[yi], ring[yi]]), rho)
+    travel, t, normal, _, _ = _sphere_sweeps(_raycasting_scene([(v, triangles)]), starts, dirs, radius, bundles)
     first = np.argmin(travel, axis=1)
     rows = np.arange(2 * m)
     touched = np.isfinite(travel[rows, first])
@@ -232,25 +224,23 @@ def object_fits(vertices_table: np.ndarray, gripper: GripperSpec, squeezes: tupl
     radius plus ``TABLE_CLEARANCE_M``) and no wider than the opening: an object no squeeze along
     the table can hold (a flared bowl) gets no grasp from this hand model, whatever its size.
     """
-    from scipy.spatial import ConvexHull, QhullError
+    from .features import _footprint_hull
 
-    xy = vertices_table[:, :2]
-    try:
-        hull = xy[ConvexHull(xy).vertices]
-    except (QhullError, ValueError):
+    footprint = _footprint_hull(np.asarray(vertices_table, dtype=np.float64), np.array([0.0, 0.0, 1.0]))
+    if footprint is None:
         return False
-    edges = np.roll(hull, -1, axis=0) - hull
-    dirs = edges / np.maximum(np.linalg.norm(edges, axis=1, keepdims=True), 1e-12)
-    normals = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
-    widths = np.ptp(hull @ normals.T, axis=0)  # rotating calipers: widths across each edge
-    narrow = float(widths.min())
+    _, _, _, along, across, _, _ = footprint  # rotating calipers: extents along and across each hull edge
     height = float(np.ptp(vertices_table[:, 2]))
-    longest = max(height, float(np.ptp(hull @ dirs.T, axis=0).max()))
+    longest = max(height, float(along.max()))
     high_enough = height >= gripper.tip_size_m + 2.0 * TABLE_CLEARANCE_M
-    if not (narrow <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough):
+    if not (float(across.min()) <= gripper.max_opening_m and longest >= _finger_span(gripper) + gripper.tip_size_m and high_enough):
         return False
-    if squeezes is None:
-        return True
+    return squeezes is None or squeeze_fits(squeezes, gripper)
+
+
+def squeeze_fits(squeezes: tuple[np.ndarray, np.ndarray], gripper: GripperSpec) -> bool:
+    """Whether some holding line of :func:`squeeze_lines` lies where a fingertip's centre reaches
+    (a radius plus ``TABLE_CLEARANCE_M`` up) and is no wider than the gripper's opening."""
     heights, widths = squeezes
     reachable = heights >= 0.5 * gripper.tip_size_m + TABLE_CLEARANCE_M
     return bool(np.any(reachable & (widths <= gripper.max_opening_m)))
@@ -320,6 +310,29 @@ def _ray_offsets(direction: np.ndarray, radius: float) -> tuple[np.ndarray, np.n
     return np.array(offsets), np.array(rho)
 
 
+def _sphere_sweeps(rc, starts: np.ndarray, directions: np.ndarray, radius: float, bundles: tuple[np.ndarray, np.ndarray] | None = None):
+    """Fingertip spheres of ``radius`` moving from centres ``starts`` (K, 3) along unit
+    ``directions`` (K, 3) through the RaycastingScene ``rc``, each as the bundle of rays of
+    :func:`_ray_offsets` (``bundles``: its (K, R, 3) offsets and (R,) distances from the centre
+    line, when the caller has them). Returns, per sphere and ray, the (K, R) distances the centre
+    travels until that ray's touch (inf when it misses), the rays' hit distances ``t`` (K, R),
+    primitive normals (K, R, 3), geometry ids (K, R) and the rays' starts (K, R, 3)."""
+    o3c = __import__("open3d").core
+    if bundles is None:
+        pairs = [_ray_offsets(d, radius) for d in directions]
+        bundles = (np.stack([o for o, _ in pairs]), pairs[0][1])
+    offsets, rho = bundles
+    k, r = offsets.shape[:2]
+    ray_starts = starts[:, None, :] + offsets
+    rays = np.concatenate([ray_starts, np.broadcast_to(directions[:, None, :], ray_starts.shape)], axis=2).reshape(-1, 6)
+    ans = rc.cast_rays(o3c.Tensor(np.ascontiguousarray(rays, dtype=np.float32)))
+    t = ans["t_hit"].numpy().astype(np.float64).reshape(k, r)
+    normals = ans["primitive_normals"].numpy().astype(np.float64).reshape(k, r, 3)
+    gid = ans["geometry_ids"].numpy().astype(np.int64).reshape(k, r)
+    travel = t - np.sqrt(np.maximum(radius**2 - rho**2, 0.0))[None, :]  # the centre's travel at each ray's touch
+    return np.where(np.isfinite(travel), travel, np.inf), t, normals, gid, ray_starts
+
+
 def execute_grasp(contacts: np.ndarray, rc, object_gid: int, table_gid: int, radius: float, start_m: float, travel_m: float):
     """Close each fingertip sphere along the closing line until it touches a true mesh.
 
@@ -328,43 +341,27 @@ def execute_grasp(contacts: np.ndarray, rc, object_gid: int, table_gid: int, rad
     touches : list of (point (3,), normal (3,)) for the fingers that touched the object
     outcome : list of str per finger: "object", "table", "other", "none" or "start_inside"
     """
-    o3c = __import__("open3d").core
     thumb, fingers = contacts[0], contacts[1:]
     closing = fingers.mean(axis=0) - thumb
     closing /= np.linalg.norm(closing)
-    directions = [closing] + [-closing] * fingers.shape[0]
-    rays, meta = [], []
-    for i, (p, d) in enumerate(zip(contacts, directions)):
-        offsets, rho = _ray_offsets(d, radius)
-        start_centre = p - (start_m + radius) * d
-        for o, r_ in zip(offsets, rho):
-            rays.append(np.r_[start_centre + o, d])
-            meta.append((i, r_))
-    ans = rc.cast_rays(o3c.Tensor(np.asarray(rays, dtype=np.float32)))
-    t = ans["t_hit"].numpy().astype(np.float64)
-    gid = ans["geometry_ids"].numpy().astype(np.int64)
-    prim_normals = ans["primitive_normals"].numpy().astype(np.float64)
+    directions = np.array([closing] + [-closing] * fingers.shape[0])
+    starts = contacts - (start_m + radius) * directions
+    travel, t, prim_normals, gid, ray_starts = _sphere_sweeps(rc, starts, directions, radius)
     touches, outcome = [], []
-    meta_i = np.array([m[0] for m in meta])
-    meta_rho = np.array([m[1] for m in meta])
-    rays = np.asarray(rays)
     for i, d in enumerate(directions):
-        sel = np.flatnonzero(meta_i == i)
-        s = t[sel] - np.sqrt(np.maximum(radius**2 - meta_rho[sel] ** 2, 0.0))  # centre travel at touch
-        ok = np.isfinite(t[sel]) & (s <= start_m + radius + travel_m)
+        ok = np.isfinite(travel[i]) & (travel[i] <= start_m + radius + travel_m)
         if not ok.any():
             outcome.append("none")
             continue
-        k = sel[ok][np.argmin(s[ok])]
-        s_k = float(t[k] - np.sqrt(max(radius**2 - meta_rho[k] ** 2, 0.0)))
-        if s_k < 0:
+        k = np.flatnonzero(ok)[np.argmin(travel[i][ok])]
+        if travel[i, k] < 0:
             outcome.append("start_inside")
             continue
-        if gid[k] != object_gid:
-            outcome.append("table" if gid[k] == table_gid else "other")
+        if gid[i, k] != object_gid:
+            outcome.append("table" if gid[i, k] == table_gid else "other")
             continue
-        hit = rays[k, :3] + t[k] * d
-        normal = prim_normals[k] / max(np.linalg.norm(prim_normals[k]), 1e-12)
+        hit = ray_starts[i, k] + t[i, k] * d
+        normal = prim_normals[i, k] / max(np.linalg.norm(prim_normals[i, k]), 1e-12)
         if normal @ d > 0:  # mesh winding is not trusted: the touched side faces the finger
             normal = -normal
         touches.append((hit, normal))
@@ -536,7 +533,7 @@ def evaluate_scenes(
                     "gripper": spec.name,
                     "object": placed.name,
                     "visible_points": visible,
-                    "fits": by_size and object_fits(verts_table, spec, squeezes[radius]),
+                    "fits": by_size and squeeze_fits(squeezes[radius], spec),
                     "fits_by_size": by_size,  # without the squeeze rule
                     "in_view": in_view(placed.vertices_cam, synthetic.intrinsics),
                 }

@@ -203,8 +203,8 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     """Drop the ranked tuples whose fingertip strokes would start in the table or, with
     ``intrinsics`` (given for an object cut by the image border), outside the image (and, with
     ``check_occluders``, behind another object); and, with ``slopes`` (the frame is wide
-    against the normals' neighbourhood) and a table, those whose every side contact faces up
-    too steeply for the squeeze to hold (:func:`_squeeze_holds`).
+    against the normals' neighbourhood) and a table, those whose every side contact faces up,
+    or every one down, too steeply for the squeeze to hold (:func:`_squeeze_holds`).
 
     The hand closes along its mean line (:func:`_stroke_starts`), with rim contacts moved down as
     :func:`_off_the_rim` will move them. Returns the surviving :class:`TupleScores` (None if none)
