@@ -25,6 +25,8 @@ NORMAL_SUPPORT_PER_RADIUS = 12.0  # the normal support is thinned to one point p
 AXIS_TIE = 1e-6  # |axis . up| below this: the axis lies in the table plane
 _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the closing axis
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
+STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median distances of the last circle
+STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
@@ -36,6 +38,15 @@ _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this man
 ROUND_RMS_SHARE = 0.05  # a slice is round when its points lie within this RMS share of a circle's radius...
 ROUND_RMS_FLOOR_M = 0.0015  # ...or within this (the sensor's noise; a pen's section is smaller than its noise allows)...
 ROUND_MIN_ARC_DEG = 90.0  # ...and cover at least this arc of it
+ROUND_BODY_PAIRS = 20_000  # normal pairs voting for a lying round body's axis (_round_body_axis), at most
+ROUND_BODY_MIN_TURN_DEG = 20.0  # a pair votes when its two normals lie at least this far apart...
+ROUND_BODY_LEVEL_DEG = 15.0  # ...and its axis (n_i x n_j) lies within this of the table plane
+ROUND_BODY_WINDOW_DEG = 5  # the axis is the direction with the most level votes within this either side...
+ROUND_BODY_MIN_SHARE = 0.25  # ...holding at least this share of the level votes...
+ROUND_BODY_RIVAL = 0.7  # ...and more than 1 / this times the votes of any direction ROUND_BODY_APART_DEG from it
+ROUND_BODY_APART_DEG = 30
+ROUND_BODY_OFF_UP_DEG = 20.0  # only normals at least this far from the table normal vote (not a top face's)
+ROUND_BODY_NEW_DEG = 10.0  # it replaces the footprint's or PCA axis when it lies further than this from it
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,21 +176,81 @@ def _normals(points: np.ndarray, support: np.ndarray, radius: float, centroid: n
     return unit(normals), np.clip(curvature, 0.0, 1.0 / 3.0)
 
 
-def _straight_round(points: np.ndarray, axis: np.ndarray) -> bool:
+def _straight_round(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> bool:
     """Whether (N, 3) points seen along ``axis`` lie on one circle: a straight cylinder along it
     (a lying can or bottle), its end caps inside the circle. The median distance of the points
     from the fitted circle (algebraic least squares) must be at most ``STRAIGHT_ROUND_SHARE`` of
-    its radius; a curved object (a banana seen along its chord) or an oval one is not."""
+    its radius; a curved object (a banana seen along its chord) or an oval one is not. With
+    ``refits``, the circle is fitted again that many times to the points within
+    ``STRAIGHT_ROUND_REFIT`` times the median distance of the last fit, so that a handle
+    beside the circle (a mug's) does not pull it off the body."""
     e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
     e2 = np.cross(axis, e1)
     xy = np.c_[points @ e1, points @ e2]
     if xy.shape[0] < 10 or not np.isfinite(xy).all():
         return False
     centre, r, _ = fit_circle(xy)
+    for _ in range(refits):
+        off = np.abs(np.linalg.norm(xy - centre, axis=1) - r)
+        near = off <= STRAIGHT_ROUND_REFIT * np.median(off)
+        if near.sum() < 10:
+            break
+        centre, r, _ = fit_circle(xy[near])
     return r > 0 and float(np.median(np.abs(np.linalg.norm(xy - centre, axis=1) - r))) <= STRAIGHT_ROUND_SHARE * r
 
 
-def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+def _table_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the table plane of normal ``up`` (the footprint's basis)."""
+    helper = np.eye(3)[int(np.argmin(np.abs(up)))]
+    e1 = unit(np.cross(up, helper))
+    return e1, np.cross(up, e1)
+
+
+def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    """The axis (3,) of a round body lying on the table (a can, a bottle, a mug's body with its
+    handle), voted for by pairs of its (M, 3) normals, or None when no direction stands out.
+
+    Any two normals of a cylinder's side are orthogonal to its axis, so their cross product
+    runs along it, whatever part of the side is seen and however the footprint is widened by a
+    handle or a spout. Pairs whose normals lie at least ``ROUND_BODY_MIN_TURN_DEG`` apart and
+    whose cross product is level (within ``ROUND_BODY_LEVEL_DEG`` of the table) vote for its
+    direction in the table plane, in 1-degree bins; the axis is the centre of the
+    ``2 ROUND_BODY_WINDOW_DEG + 1``-degree window with the most votes when it holds at least
+    ``ROUND_BODY_MIN_SHARE`` of the level votes and more than ``1 / ROUND_BODY_RIVAL`` times
+    any window ``ROUND_BODY_APART_DEG`` or more from it. A box's faces vote for two edges at
+    right angles about equally, a standing cylinder's side for no level direction (its pairs'
+    axes are vertical) and its rim for every one: neither passes. The pairs are fixed (each
+    normal with ``ROUND_BODY_PAIRS / M`` others at evenly spread index offsets), so the answer
+    is deterministic.
+    """
+    normals = normals[np.abs(normals @ up) <= np.cos(np.radians(ROUND_BODY_OFF_UP_DEG))]
+    m = normals.shape[0]
+    if m < 10:
+        return None
+    offsets = np.unique(np.linspace(1, m - 1, max(1, min(m - 1, ROUND_BODY_PAIRS // m))).astype(np.int64))
+    i = np.repeat(np.arange(m), offsets.size)
+    j = (i + np.tile(offsets, m)) % m
+    cross = np.cross(normals[i], normals[j])
+    size = np.linalg.norm(cross, axis=1)
+    keep = size > np.sin(np.radians(ROUND_BODY_MIN_TURN_DEG))
+    cross = cross[keep] / size[keep, None]
+    cross = cross[np.abs(cross @ up) < np.sin(np.radians(ROUND_BODY_LEVEL_DEG))]
+    if cross.shape[0] < 10:
+        return None
+    e1, e2 = _table_basis(up)
+    angle = np.degrees(np.arctan2(cross @ e2, cross @ e1)) % 180.0
+    votes = np.bincount(np.minimum(angle.astype(np.int64), 179), minlength=180)
+    w = ROUND_BODY_WINDOW_DEG
+    window = np.convolve(np.r_[votes[-w:], votes, votes[:w]], np.ones(2 * w + 1), "valid")
+    k = int(np.argmax(window))
+    apart = np.abs((np.arange(180) - k + 90) % 180 - 90) >= ROUND_BODY_APART_DEG
+    if window[k] < ROUND_BODY_MIN_SHARE * cross.shape[0] or window[apart].max() > ROUND_BODY_RIVAL * window[k]:
+        return None
+    theta = np.radians(k + 0.5)
+    return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
+
+
+def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
@@ -188,7 +259,12 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     box, a lying can: the hull fills ``BOX_FOOTPRINT_FILL`` of the rectangle) or when the
     ``cloud`` seen along that side lies on one circle (:func:`_straight_round`: a lying can seen
     from one end, whose cap turns its footprint from a rectangle and its PCA axis 10 to 17
-    degrees across it), else the PCA of the points projected onto the table. One view samples a box's faces unevenly, which turns
+    degrees across it), else the PCA of the points projected onto the table. Either gives way
+    to the axis the ``normals`` vote for (:func:`_round_body_axis`) when that lies more than
+    ``ROUND_BODY_NEW_DEG`` from it (from both sides of the rectangle, when taken), the cloud
+    seen along it is round once refitted past a handle (``STRAIGHT_ROUND_REFITS``) and the
+    object is longer along it than high: a lying mug whose handle widens its footprint across
+    the body. One view samples a box's faces unevenly, which turns
     the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
     measured and not kept: docs/algorithm.md, section 2.) The horizontal length compared with
@@ -200,15 +276,26 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     axes_fp, fill = _footprint_axes(points, up)
     if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
         horizontal = axes_fp[1]
+        held = axes_fp  # a round body's axis along either side of the rectangle does not replace it
     else:
         flat = points - np.outer(points @ up, up)
         _, _, axes = orthonormal_axes(flat)
         horizontal = unit(axes[0] - (axes[0] @ up) * up)
+        held = [horizontal]
     h = points @ up
     height = float(np.ptp(h))
     above = h > h.min() + FOOT_SKIRT_M  # a skirt of mixed pixels at the foot does not make it long
     enough = above.sum() >= max(FOOT_SKIRT_MIN_POINTS, FOOT_SKIRT_MIN_SHARE * h.size)  # not a knob on a tray
-    length = float(np.ptp((points[above] if enough else points) @ horizontal))
+    body_points = points[above] if enough else points
+    body = None if normals is None or cloud is None else _round_body_axis(normals, up)
+    if (
+        body is not None
+        and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held)
+        and _straight_round(cloud, body, STRAIGHT_ROUND_REFITS)
+        and height < float(np.ptp(body_points @ body))
+    ):
+        return body, False  # a lying round body whose handle or seen end turned the footprint off it
+    length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
     return horizontal, False
@@ -246,7 +333,7 @@ def object_features(
         upright = abs(major @ up) >= np.cos(np.radians(params.upright_angle_deg))
     else:  # resting on a table: the axis is the table normal or the main horizontal direction
         up = unit(np.asarray(up, dtype=np.float64))
-        major, upright = _resting_axis(points, up, cloud)
+        major, upright = _resting_axis(points, up, cloud, normals)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself
         if major[int(np.argmax(np.abs(major)))] < 0:
             major = -major
@@ -1019,9 +1106,7 @@ def _footprint_hull(points: np.ndarray, up: np.ndarray) -> tuple | None:
     extent along and across each edge (H,), and the basis; None without a hull."""
     from scipy.spatial import ConvexHull, QhullError
 
-    helper = np.eye(3)[int(np.argmin(np.abs(up)))]
-    e1 = unit(np.cross(up, helper))
-    e2 = np.cross(up, e1)
+    e1, e2 = _table_basis(up)
     flat = np.stack([points @ e1, points @ e2], axis=1)
     try:
         hull = flat[ConvexHull(flat).vertices]

@@ -638,3 +638,86 @@ def test_the_footprint_s_narrowest_width_is_the_last_hypothesis_when_no_other_is
     np.testing.assert_allclose(closings[-1][1], narrowest)
     np.testing.assert_allclose(closings[-1][0] @ narrowest, 0.0, atol=1e-12)  # the axis lies across it
     np.testing.assert_allclose(closings[-1][0] @ features.up, 0.0, atol=1e-12)  # in the table plane
+
+
+def _lying_body_normals(rng, axis_deg: float, n: int = 1500) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals of a lying cylinder's side seen from above (from 80 degrees on one side of
+    the top to 60 on the other, table frame), and its axis in the table plane."""
+    a = np.radians(axis_deg)
+    axis = np.array([np.cos(a), np.sin(a), 0.0])
+    across = np.cross([0.0, 0.0, 1.0], axis)
+    t = np.radians(rng.uniform(-80.0, 60.0, n))
+    normals = np.outer(np.cos(t), [0.0, 0.0, 1.0]) + np.outer(np.sin(t), across)
+    return normals + rng.normal(scale=0.03, size=normals.shape), axis
+
+
+def test_round_body_axis_is_voted_by_a_lying_cylinder_s_normals_despite_a_handle_and_a_cap(rng):
+    from geograspevo.features import _round_body_axis
+    from geograspevo.geometry import unit
+
+    up = np.array([0.0, 0.0, 1.0])
+    for axis_deg in (0.0, 37.0, 128.0):
+        side, axis = _lying_body_normals(rng, axis_deg)
+        cap = np.tile(axis, (500, 1)) + rng.normal(scale=0.03, size=(500, 3))  # a seen end, a third of the points
+        handle = rng.normal(size=(300, 3))  # a handle's normals point every way
+        normals = unit(np.vstack([side, cap, handle]))
+        found = _round_body_axis(normals[rng.permutation(normals.shape[0])], up)
+        assert found is not None and abs(float(found @ axis)) > np.cos(np.radians(1.5))
+
+
+def test_round_body_axis_is_none_for_boxes_standing_bodies_and_scattered_normals(rng):
+    from geograspevo.features import _round_body_axis
+    from geograspevo.geometry import unit
+
+    up = np.array([0.0, 0.0, 1.0])
+    jitter = lambda n: n + rng.normal(scale=0.03, size=n.shape)  # noqa: E731
+    box = np.vstack([np.tile([0.0, 0.0, 1.0], (800, 1)), np.tile([1.0, 0.0, 0.0], (500, 1)), np.tile([0.0, -1.0, 0.0], (400, 1))])
+    assert _round_body_axis(unit(jitter(box)), up) is None  # a lying box: the top, two sides
+    t = rng.uniform(0.0, np.pi, 1500)
+    standing = np.vstack([np.c_[np.cos(t), np.sin(t), np.zeros_like(t)], np.tile([0.0, 0.0, 1.0], (600, 1))])
+    assert _round_body_axis(unit(jitter(standing)), up) is None  # a standing can: its side and top
+    assert _round_body_axis(unit(rng.normal(size=(2000, 3))), up) is None
+    assert _round_body_axis(unit(jitter(box[:5])), up) is None  # too few
+
+
+def test_straight_round_refits_past_a_handle(rng):
+    """A can's side seen along its axis with a handle's points up to 28 mm beside it (three
+    eighths of the points): one least-squares circle is pulled off the body; refitted, it is round."""
+    from geograspevo.features import _straight_round
+
+    t = np.radians(rng.uniform(-30.0, 210.0, 2000))
+    side = np.c_[rng.uniform(-0.045, 0.045, 2000), 0.042 * np.cos(t), 0.042 * np.sin(t)]
+    u = rng.uniform(-np.pi / 2, np.pi / 2, 1200)
+    handle = np.c_[0.028 * np.sin(u), 0.042 + 0.028 * np.cos(u), rng.normal(scale=0.004, size=1200)]
+    points = np.vstack([side, handle]) + rng.normal(scale=0.0007, size=(3200, 3))
+    x = np.array([1.0, 0.0, 0.0])
+    assert not _straight_round(points, x)
+    assert _straight_round(points, x, refits=2)
+
+
+def test_a_lying_mug_s_axis_is_its_body_s_whatever_its_handle_does():
+    """Rendered: the mug of benchmarks/shapes.py lying along y with its handle out sideways and
+    dipping 33 degrees (its stable pose on body and handle), 102 mm across against 95 mm long.
+    The footprint's rectangle and the PCA axis run 25 to 80 degrees off the body in these views;
+    the axis voted for by the side's normals (features._round_body_axis) is within 3 degrees."""
+    from test_cluster import _box, _view
+
+    from benchmarks.shapes import mug
+    from geograspevo import detect
+
+    v, t = mug()
+    lay = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # the cup's axis (z) along -y, its handle along x
+    roll = np.radians(-33.0)
+    dip = np.array([[np.cos(roll), 0.0, -np.sin(roll)], [0.0, 1.0, 0.0], [np.sin(roll), 0.0, np.cos(roll)]])
+    lying = v @ (dip @ lay).T
+    lying -= [0.0, lying[:, 1].mean(), lying[:, 2].min()]
+    body = dip @ lay @ [0.0, 0.0, 1.0]
+    for elevation, azimuth in ((35, 45), (50, 270), (50, 315), (50, 0), (35, 180)):
+        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (lying, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
+        e, a = np.radians(elevation), np.radians(azimuth)
+        z = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+        x = np.cross(z, [0, 0, 1.0])
+        x /= np.linalg.norm(x)
+        axis = np.stack([x, np.cross(z, x), z]) @ body  # in the camera frame, as _view builds it
+        (cup,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+        assert np.degrees(np.arccos(min(1.0, abs(float(np.asarray(cup.major_axis) @ axis))))) < 3.0, (elevation, azimuth)
