@@ -27,6 +27,8 @@ _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
 STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median distances of the last circle
 STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
+PROTRUSION_SHARE = 0.15  # a point this share of a lying round body's radius outside its circle is a handle's (or a spout's)...
+HANDLE_SECTOR_DEG = 20.0  # ...when nine in ten such points lie within this of their mean direction, seen along the axis
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
@@ -176,6 +178,27 @@ def _normals(points: np.ndarray, support: np.ndarray, radius: float, centroid: n
     return unit(normals), np.clip(curvature, 0.0, 1.0 / 3.0)
 
 
+def _body_circle(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """The circle (N, 3) points lie on seen along ``axis`` when they form a straight cylinder
+    along it (:func:`_straight_round`): its centre (2,) and radius in the basis ``e`` (2, 3)
+    orthogonal to the axis, and that basis; None when they do not."""
+    e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
+    e = np.stack([e1, np.cross(axis, e1)])
+    xy = points @ e.T
+    if xy.shape[0] < 10 or not np.isfinite(xy).all():
+        return None
+    centre, r, _ = fit_circle(xy)
+    for _ in range(refits):
+        off = np.abs(np.linalg.norm(xy - centre, axis=1) - r)
+        near = off <= STRAIGHT_ROUND_REFIT * np.median(off)
+        if near.sum() < 10:
+            break
+        centre, r, _ = fit_circle(xy[near])
+    if r <= 0 or float(np.median(np.abs(np.linalg.norm(xy - centre, axis=1) - r))) > STRAIGHT_ROUND_SHARE * r:
+        return None
+    return centre, float(r), e
+
+
 def _straight_round(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> bool:
     """Whether (N, 3) points seen along ``axis`` lie on one circle: a straight cylinder along it
     (a lying can or bottle), its end caps inside the circle. The median distance of the points
@@ -184,19 +207,7 @@ def _straight_round(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> bo
     ``refits``, the circle is fitted again that many times to the points within
     ``STRAIGHT_ROUND_REFIT`` times the median distance of the last fit, so that a handle
     beside the circle (a mug's) does not pull it off the body."""
-    e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
-    e2 = np.cross(axis, e1)
-    xy = np.c_[points @ e1, points @ e2]
-    if xy.shape[0] < 10 or not np.isfinite(xy).all():
-        return False
-    centre, r, _ = fit_circle(xy)
-    for _ in range(refits):
-        off = np.abs(np.linalg.norm(xy - centre, axis=1) - r)
-        near = off <= STRAIGHT_ROUND_REFIT * np.median(off)
-        if near.sum() < 10:
-            break
-        centre, r, _ = fit_circle(xy[near])
-    return r > 0 and float(np.median(np.abs(np.linalg.norm(xy - centre, axis=1) - r))) <= STRAIGHT_ROUND_SHARE * r
+    return _body_circle(points, axis, refits) is not None
 
 
 def _table_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -886,6 +897,41 @@ def _face_middles(
     return np.array([pools[j][near[j][int(np.argmin(np.abs(lats[j] - target)))]] for j in (0, 1)])
 
 
+def _clear_of_handles(features: ObjectFeatures, axis: np.ndarray, along: np.ndarray, middle: float, clearance: float) -> float:
+    """Where the grasping plane of a lying round body crosses its ``axis``: ``middle`` (the
+    middle of its extent), unless a handle lies within ``clearance`` of it; then the position
+    nearest the middle at least ``clearance`` from every point of the handle and half that from
+    either end, or the middle when there is none.
+
+    The body is the cloud's circle seen along the axis (:func:`_body_circle`, refitted past
+    the handle); the handle's points lie more than ``PROTRUSION_SHARE`` of its radius outside
+    it, nine in ten of them within ``HANDLE_SECTOR_DEG`` of their mean direction from the axis
+    (a handle stands out on one side; an oval body's wide sides lie outside any circle on two). A mug lying on its side has its handle at mid-length: the slice there meets the handle,
+    whose extreme, when the handle dips towards the table, sets both initial points low on the
+    body, where a squeeze slips (docs/algorithm.md, section 3). ``along`` (K,) is each cloud
+    point's position along the axis.
+    """
+    body = _body_circle(features.cloud, axis, STRAIGHT_ROUND_REFITS)
+    if body is None:
+        return middle
+    centre, r, e = body
+    xy = features.cloud @ e.T - centre
+    outside = np.linalg.norm(xy, axis=1) - r > PROTRUSION_SHARE * r
+    handle = np.sort(along[outside])
+    if handle.size == 0 or float(np.abs(handle - middle).min()) > clearance:
+        return middle
+    out = xy[outside] / np.linalg.norm(xy[outside], axis=1, keepdims=True)
+    if np.degrees(np.arccos(np.clip(np.quantile(out @ unit(out.sum(axis=0)), 0.1), -1.0, 1.0))) > HANDLE_SECTOR_DEG:
+        return middle  # outside the circle all round: an oval body (a mustard bottle's), not a handle
+    grid = np.arange(along.min() + 0.5 * clearance, along.max() - 0.5 * clearance, 0.001)
+    if grid.size == 0:
+        return middle
+    k = np.clip(np.searchsorted(handle, grid), 1, handle.size) - 1
+    gap = np.minimum(np.abs(grid - handle[k]), np.abs(grid - handle[np.minimum(k + 1, handle.size - 1)]))
+    free = grid[gap > clearance]
+    return middle if free.size == 0 else float(free[np.argmin(np.abs(free - middle))])
+
+
 def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams) -> GraspFrame | None:
     slice_width, outline_depth = params.slice_width, params.outline_depth_m
     closing = unit(closing - (closing @ axis) * axis)
@@ -902,6 +948,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     # centroid is pulled towards the visible top).
     along_raw = (features.cloud - features.centroid) @ axis
     middle = 0.5 * (along_raw.min() + along_raw.max())
+    if not features.upright and abs(float(axis @ features.major_axis)) > 0.999:
+        middle = _clear_of_handles(features, axis, along_raw, middle, slice_width)
     along = along_raw - middle
     mask = np.abs(along) <= slice_width
     if mask.sum() < 2:

@@ -721,3 +721,45 @@ def test_a_lying_mug_s_axis_is_its_body_s_whatever_its_handle_does():
         axis = np.stack([x, np.cross(z, x), z]) @ body  # in the camera frame, as _view builds it
         (cup,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
         assert np.degrees(np.arccos(min(1.0, abs(float(np.asarray(cup.major_axis) @ axis))))) < 3.0, (elevation, azimuth)
+
+
+def _lying_mug_cloud(rng, handle: bool = True) -> np.ndarray:
+    """The upper two thirds of a 95 mm long, 84 mm wide body lying along x (table frame), with a
+    D-shaped handle out along +y at mid-length (28 mm out, from x = -28 to +28 mm)."""
+    t = np.radians(rng.uniform(-40.0, 220.0, 6000))
+    body = np.c_[rng.uniform(-0.0475, 0.0475, 6000), 0.042 * np.cos(t), 0.042 + 0.042 * np.sin(t)]
+    if not handle:
+        return body + rng.normal(scale=0.0005, size=body.shape)
+    u = rng.uniform(-np.pi / 2, np.pi / 2, 800)
+    ring = np.c_[0.028 * np.sin(u), 0.042 + 0.028 * np.cos(u), 0.042 + rng.normal(scale=0.004, size=800)]
+    cloud = np.vstack([body, ring])
+    return cloud + rng.normal(scale=0.0005, size=cloud.shape)
+
+
+def test_the_grasping_plane_of_a_lying_mug_moves_off_its_handle(rng):
+    from types import SimpleNamespace
+
+    from geograspevo.features import _clear_of_handles
+
+    x = np.array([1.0, 0.0, 0.0])
+    for handle in (True, False):
+        cloud = _lying_mug_cloud(rng, handle)
+        feats = SimpleNamespace(cloud=cloud)
+        along = cloud @ x
+        middle = 0.5 * (along.min() + along.max())
+        plane = _clear_of_handles(feats, x, along, middle, 0.01)
+        if not handle:
+            assert plane == middle  # no handle: the middle of the extent, as before
+            continue
+        # the handle's points reach 28 mm either side of the middle: the plane lies 10 mm beyond
+        assert 0.028 + 0.01 - 0.002 < abs(plane) < 0.028 + 0.01 + 0.003
+        assert abs(plane) <= 0.0475 - 0.005  # and half that inside the body's end
+    cloud = _lying_mug_cloud(rng)
+    ring = cloud[-800:]
+    twin = np.vstack([cloud, ring * [1.0, -1.0, 1.0]])  # outside on two opposite sides: an oval body's, not a handle
+    along = twin @ x
+    middle = 0.5 * (along.min() + along.max())
+    assert _clear_of_handles(SimpleNamespace(cloud=twin), x, along, middle, 0.01) == middle
+    oval = np.c_[rng.uniform(-0.05, 0.05, 4000), 0.03 * np.cos(t := rng.uniform(0, np.pi, 4000)), 0.06 * np.sin(t)]
+    along = oval @ x
+    assert _clear_of_handles(SimpleNamespace(cloud=oval), x, along, 0.0, 0.01) == 0.0  # not a round body
