@@ -29,6 +29,7 @@ STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median d
 STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
 PROTRUSION_SHARE = 0.15  # a point this share of a lying round body's radius outside its circle is a handle's (or a spout's)...
 HANDLE_SECTOR_DEG = 20.0  # ...when nine in ten such points lie within this of their mean direction, seen along the axis
+HANDLE_UP_DEG = 30.0  # a lying round body's handle within this of the table normal does not count in its height, nor move its grasping plane
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
 FOOT_SKIRT_M = 0.015  # above the cluster's lowest point (the 1 cm cut): the slivers joined at an object's foot reach 2.5 cm
@@ -299,14 +300,16 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     enough = above.sum() >= max(FOOT_SKIRT_MIN_POINTS, FOOT_SKIRT_MIN_SHARE * h.size)  # not a knob on a tray
     body_points = points[above] if enough else points
     body = None if normals is None or cloud is None else _round_body_axis(normals, up)
-    if (
-        body is not None
-        and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held)
-        and _straight_round(cloud, body, STRAIGHT_ROUND_REFITS)
-        and height < float(np.ptp(body_points @ body))
-    ):
-        return body, False  # a lying round body whose handle or seen end turned the footprint off it
+    if body is not None and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held):
+        circle = _body_circle(cloud, body, STRAIGHT_ROUND_REFITS)
+        # as high as its round section: a handle on top does not stand a lying mug up
+        if circle is not None and min(height, 2.0 * circle[1]) < float(np.ptp(body_points @ body)):
+            return body, False  # a lying round body whose handle or seen end turned the footprint off it
     length = float(np.ptp(body_points @ horizontal))
+    if height >= length and cloud is not None:  # a lying mug with its handle up is as high as its body, not its handle
+        handle = _handle(cloud, horizontal)
+        if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
+            height = float(np.ptp(cloud[~handle[1]] @ up))
     if height >= length:
         return up.copy(), True
     return horizontal, False
@@ -897,32 +900,53 @@ def _face_middles(
     return np.array([pools[j][near[j][int(np.argmin(np.abs(lats[j] - target)))]] for j in (0, 1)])
 
 
-def _clear_of_handles(features: ObjectFeatures, axis: np.ndarray, along: np.ndarray, middle: float, clearance: float) -> float:
-    """Where the grasping plane of a lying round body crosses its ``axis``: ``middle`` (the
-    middle of its extent), unless a handle lies within ``clearance`` of it; then the position
-    nearest the middle at least ``clearance`` from every point of the handle and half that from
-    either end, or the middle when there is none.
+def _handle(cloud: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """A handle standing out of a round body along ``axis``: the unit direction (3,) from the
+    axis towards it and which of the (K, 3) cloud's points are its (K,) bool; None without one.
 
     The body is the cloud's circle seen along the axis (:func:`_body_circle`, refitted past
     the handle); the handle's points lie more than ``PROTRUSION_SHARE`` of its radius outside
     it, nine in ten of them within ``HANDLE_SECTOR_DEG`` of their mean direction from the axis
-    (a handle stands out on one side; an oval body's wide sides lie outside any circle on two). A mug lying on its side has its handle at mid-length: the slice there meets the handle,
+    (a handle stands out on one side; an oval body's wide sides lie outside any circle on two).
+    """
+    body = _body_circle(cloud, axis, STRAIGHT_ROUND_REFITS)
+    if body is None:
+        return None
+    centre, r, e = body
+    xy = cloud @ e.T - centre
+    outside = np.linalg.norm(xy, axis=1) - r > PROTRUSION_SHARE * r
+    if not outside.any():
+        return None
+    out = xy[outside] / np.linalg.norm(xy[outside], axis=1, keepdims=True)
+    mean = out.sum(axis=0)
+    if np.linalg.norm(mean) < 1e-12:
+        return None
+    mean = unit(mean)
+    if np.degrees(np.arccos(np.clip(np.quantile(out @ mean, 0.1), -1.0, 1.0))) > HANDLE_SECTOR_DEG:
+        return None  # outside the circle all round: an oval body (a mustard bottle's), not a handle
+    return unit(mean @ e), outside
+
+
+def _clear_of_handles(
+    features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, along: np.ndarray, middle: float, clearance: float
+) -> float:
+    """Where the grasping plane of a lying round body crosses its ``axis``: ``middle`` (the
+    middle of its extent), unless a handle (:func:`_handle`) lies within ``clearance`` of it,
+    out to the side (more than ``HANDLE_UP_DEG`` from the table normal, along ``closing``);
+    then the position nearest the middle at least ``clearance`` from every point of the handle
+    and half that from either end, or the middle when there is none.
+
+    A mug lying on its side has its handle at mid-length: the slice there meets the handle,
     whose extreme, when the handle dips towards the table, sets both initial points low on the
     body, where a squeeze slips (docs/algorithm.md, section 3). ``along`` (K,) is each cloud
     point's position along the axis.
     """
-    body = _body_circle(features.cloud, axis, STRAIGHT_ROUND_REFITS)
-    if body is None:
+    found = _handle(features.cloud, axis)
+    if found is None or abs(float(found[0] @ closing)) < np.sin(np.radians(HANDLE_UP_DEG)):
+        return middle  # no handle, or one on top (or below), off the closing line
+    handle = np.sort(along[found[1]])
+    if float(np.abs(handle - middle).min()) > clearance:
         return middle
-    centre, r, e = body
-    xy = features.cloud @ e.T - centre
-    outside = np.linalg.norm(xy, axis=1) - r > PROTRUSION_SHARE * r
-    handle = np.sort(along[outside])
-    if handle.size == 0 or float(np.abs(handle - middle).min()) > clearance:
-        return middle
-    out = xy[outside] / np.linalg.norm(xy[outside], axis=1, keepdims=True)
-    if np.degrees(np.arccos(np.clip(np.quantile(out @ unit(out.sum(axis=0)), 0.1), -1.0, 1.0))) > HANDLE_SECTOR_DEG:
-        return middle  # outside the circle all round: an oval body (a mustard bottle's), not a handle
     grid = np.arange(along.min() + 0.5 * clearance, along.max() - 0.5 * clearance, 0.001)
     if grid.size == 0:
         return middle
@@ -949,7 +973,7 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     along_raw = (features.cloud - features.centroid) @ axis
     middle = 0.5 * (along_raw.min() + along_raw.max())
     if not features.upright and abs(float(axis @ features.major_axis)) > 0.999:
-        middle = _clear_of_handles(features, axis, along_raw, middle, slice_width)
+        middle = _clear_of_handles(features, axis, closing, along_raw, middle, slice_width)
     along = along_raw - middle
     mask = np.abs(along) <= slice_width
     if mask.sum() < 2:
@@ -1080,6 +1104,11 @@ def _closings(features: ObjectFeatures):
             ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
+            handle = _handle(features.cloud, a)
+            if handle is not None:  # a standing mug: first across its body beside the handle, not onto it
+                beside = unit(np.cross(a, handle[0]))
+                near = np.cos(np.radians(NARROWEST_NEW_DEG))
+                ordered = [beside] + [c for c in ordered if abs(c @ beside) < near]
         closings = [(a, c) for c in ordered]
     yield from closings
     # Last, across the footprint's narrowest width (rotating calipers), unless a closing above

@@ -741,13 +741,13 @@ def test_the_grasping_plane_of_a_lying_mug_moves_off_its_handle(rng):
 
     from geograspevo.features import _clear_of_handles
 
-    x = np.array([1.0, 0.0, 0.0])
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
     for handle in (True, False):
         cloud = _lying_mug_cloud(rng, handle)
         feats = SimpleNamespace(cloud=cloud)
         along = cloud @ x
         middle = 0.5 * (along.min() + along.max())
-        plane = _clear_of_handles(feats, x, along, middle, 0.01)
+        plane = _clear_of_handles(feats, x, y, along, middle, 0.01)
         if not handle:
             assert plane == middle  # no handle: the middle of the extent, as before
             continue
@@ -759,7 +759,57 @@ def test_the_grasping_plane_of_a_lying_mug_moves_off_its_handle(rng):
     twin = np.vstack([cloud, ring * [1.0, -1.0, 1.0]])  # outside on two opposite sides: an oval body's, not a handle
     along = twin @ x
     middle = 0.5 * (along.min() + along.max())
-    assert _clear_of_handles(SimpleNamespace(cloud=twin), x, along, middle, 0.01) == middle
+    assert _clear_of_handles(SimpleNamespace(cloud=twin), x, y, along, middle, 0.01) == middle
     oval = np.c_[rng.uniform(-0.05, 0.05, 4000), 0.03 * np.cos(t := rng.uniform(0, np.pi, 4000)), 0.06 * np.sin(t)]
     along = oval @ x
-    assert _clear_of_handles(SimpleNamespace(cloud=oval), x, along, 0.0, 0.01) == 0.0  # not a round body
+    assert _clear_of_handles(SimpleNamespace(cloud=oval), x, y, along, 0.0, 0.01) == 0.0  # not a round body
+    on_top = _lying_mug_cloud(rng, handle=False)
+    u = rng.uniform(-np.pi / 2, np.pi / 2, 800)
+    on_top = np.vstack([on_top, np.c_[0.028 * np.sin(u), rng.normal(scale=0.004, size=800), 0.084 + 0.028 * np.cos(u)]])
+    along = on_top @ x
+    middle = 0.5 * (along.min() + along.max())
+    assert _clear_of_handles(SimpleNamespace(cloud=on_top), x, y, along, middle, 0.01) == middle  # a handle on top is off the closing line
+
+
+def _rendered_mug(rotation: np.ndarray, elevation: float, azimuth: float, gripper: str):
+    """The mug of benchmarks/shapes.py turned by ``rotation`` (table frame; its cup's axis is z,
+    its handle +x), on a table and rendered: the cup's largest detected object and the camera's
+    rotation from the table frame."""
+    from test_cluster import _box, _view
+
+    from benchmarks.shapes import mug
+    from geograspevo import detect
+
+    v, t = mug()
+    turned = v @ rotation.T
+    turned -= [0.0, turned[:, 1].mean(), turned[:, 2].min()]
+    points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (turned, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
+    e, a = np.radians(elevation), np.radians(azimuth)
+    z = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    cups = [o for o in detect(points, gripper, seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+    return max(cups, key=lambda o: o.n_points), np.stack([x, np.cross(z, x), z])  # (a handle seen end-on may be a cluster of its own)
+
+
+def test_a_standing_mug_is_closed_beside_its_handle_not_onto_it():
+    """Seen with its handle out to the right, across the line of sight runs onto the handle: the
+    first frame closes across the body at right angles to the handle (features._handle)."""
+    for azimuth in (-90.0, -60.0):
+        cup, table2cam = _rendered_mug(np.eye(3), 40.0, azimuth, "paper-3f")
+        assert cup.grasps and cup.grasps[0].hypothesis == "primary"
+        c = np.array([k.position for k in cup.grasps[0].contacts])
+        closing = c[1:].mean(axis=0) - c[0]
+        closing /= np.linalg.norm(closing)
+        assert abs(float(closing @ (table2cam @ [1.0, 0.0, 0.0]))) < np.sin(np.radians(20.0)), azimuth
+
+
+def test_a_lying_mug_with_its_handle_up_lies():
+    """Lying along y with its handle up, the mug is 112 mm high and 95 mm long: its height
+    without the handle (features._handle) is its body's, 84 mm, so it lies along its axis."""
+    lay = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # the cup's axis along -y, its handle along x
+    up_handle = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]) @ lay  # then the handle up
+    for elevation, azimuth in ((50.0, 20.0), (40.0, 200.0)):
+        cup, table2cam = _rendered_mug(up_handle, elevation, azimuth, "paper-3f")
+        body = table2cam @ (up_handle @ [0.0, 0.0, 1.0])
+        assert abs(float(np.asarray(cup.major_axis) @ body)) > np.cos(np.radians(5.0)), (elevation, azimuth)
