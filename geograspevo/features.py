@@ -28,7 +28,9 @@ STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long sid
 STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median distances of the last circle
 STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
 PROTRUSION_SHARE = 0.15  # a point this share of a lying round body's radius outside its circle is a handle's (or a spout's)...
-HANDLE_SECTOR_DEG = 20.0  # ...when nine in ten such points lie within this of their mean direction, seen along the axis
+HANDLE_SECTOR_DEG = 20.0  # ...when 19 in 20 such points lie within this of their mean direction, seen along the axis...
+HANDLE_REACH_SHARE = 0.3  # ...and one in ten stands out by at least this share of the radius
+HANDLE_SAMPLE_POINTS = 3000  # the handle and round-body fits use about this many of the cloud's points
 HANDLE_UP_DEG = 30.0  # a lying round body's handle within this of the table normal does not count in its height, nor move its grasping plane
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
@@ -242,21 +244,23 @@ def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     offsets = np.unique(np.linspace(1, m - 1, max(1, min(m - 1, ROUND_BODY_PAIRS // m))).astype(np.int64))
     i = np.repeat(np.arange(m), offsets.size)
     j = (i + np.tile(offsets, m)) % m
-    cross = np.cross(normals[i], normals[j])
-    size = np.linalg.norm(cross, axis=1)
-    keep = size > np.sin(np.radians(ROUND_BODY_MIN_TURN_DEG))
-    cross = cross[keep] / size[keep, None]
-    cross = cross[np.abs(cross @ up) < np.sin(np.radians(ROUND_BODY_LEVEL_DEG))]
-    if cross.shape[0] < 10:
-        return None
     e1, e2 = _table_basis(up)
-    angle = np.degrees(np.arctan2(cross @ e2, cross @ e1)) % 180.0
+    basis = np.stack([e1, e2, up], axis=1)
+    a, b = normals[i] @ basis, normals[j] @ basis  # in the table's basis: the cross product's last component is its rise
+    cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    size2 = cx * cx + cy * cy + cz * cz
+    keep = (size2 > np.sin(np.radians(ROUND_BODY_MIN_TURN_DEG)) ** 2) & (cz * cz < size2 * np.sin(np.radians(ROUND_BODY_LEVEL_DEG)) ** 2)
+    if np.count_nonzero(keep) < 10:
+        return None
+    angle = np.degrees(np.arctan2(cy[keep], cx[keep])) % 180.0
     votes = np.bincount(np.minimum(angle.astype(np.int64), 179), minlength=180)
     w = ROUND_BODY_WINDOW_DEG
     window = np.convolve(np.r_[votes[-w:], votes, votes[:w]], np.ones(2 * w + 1), "valid")
     k = int(np.argmax(window))
     apart = np.abs((np.arange(180) - k + 90) % 180 - 90) >= ROUND_BODY_APART_DEG
-    if window[k] < ROUND_BODY_MIN_SHARE * cross.shape[0] or window[apart].max() > ROUND_BODY_RIVAL * window[k]:
+    if window[k] < ROUND_BODY_MIN_SHARE * angle.size or window[apart].max() > ROUND_BODY_RIVAL * window[k]:
         return None
     theta = np.radians(k + 0.5)
     return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
@@ -301,15 +305,18 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     body_points = points[above] if enough else points
     body = None if normals is None or cloud is None else _round_body_axis(normals, up)
     if body is not None and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held):
-        circle = _body_circle(cloud, body, STRAIGHT_ROUND_REFITS)
+        circle = _body_circle(_thinned(cloud), body, STRAIGHT_ROUND_REFITS)
         # as high as its round section: a handle on top does not stand a lying mug up
         if circle is not None and min(height, 2.0 * circle[1]) < float(np.ptp(body_points @ body)):
             return body, False  # a lying round body whose handle or seen end turned the footprint off it
     length = float(np.ptp(body_points @ horizontal))
-    if height >= length and cloud is not None:  # a lying mug with its handle up is as high as its body, not its handle
-        handle = _handle(cloud, horizontal)
+    if height >= length and normals is not None and cloud is not None:  # a lying mug with its handle up is as high as its body, not its handle
+        along = body if body is not None else horizontal
+        sample = _thinned(cloud)
+        handle = _handle(sample, along)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
-            height = float(np.ptp(cloud[~handle[1]] @ up))
+            height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), along
+            length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
     return horizontal, False
@@ -900,20 +907,30 @@ def _face_middles(
     return np.array([pools[j][near[j][int(np.argmin(np.abs(lats[j] - target)))]] for j in (0, 1)])
 
 
-def _handle(cloud: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _thinned(cloud: np.ndarray) -> np.ndarray:
+    """Every k-th point of a (K, 3) cloud, at most about ``HANDLE_SAMPLE_POINTS`` of them: a
+    handle's share of the points stays as observed (voxels as large as a wide fingertip's keep
+    two or three of a mug's handle), at a fraction of the fits' cost."""
+    return cloud[:: max(1, cloud.shape[0] // HANDLE_SAMPLE_POINTS)]
+
+
+def _handle(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """A handle standing out of a round body along ``axis``: the unit direction (3,) from the
-    axis towards it and which of the (K, 3) cloud's points are its (K,) bool; None without one.
+    axis towards it and which of the (M, 3) points (an object's cloud, :func:`_thinned`) are
+    its (M,) bool; None without one.
 
     The body is the cloud's circle seen along the axis (:func:`_body_circle`, refitted past
     the handle); the handle's points lie more than ``PROTRUSION_SHARE`` of its radius outside
-    it, nine in ten of them within ``HANDLE_SECTOR_DEG`` of their mean direction from the axis
-    (a handle stands out on one side; an oval body's wide sides lie outside any circle on two).
+    it, 19 in 20 of them within ``HANDLE_SECTOR_DEG`` of their mean direction from the axis (a
+    handle stands out on one side; an oval body's wide sides lie outside any circle on two), and
+    a tenth of them more than ``HANDLE_REACH_SHARE`` of the radius out (a mug's reach 0.4 to 0.6;
+    a lying mustard bottle's flattened side, 0.2 to 0.3, is no handle).
     """
-    body = _body_circle(cloud, axis, STRAIGHT_ROUND_REFITS)
+    body = _body_circle(points, axis, STRAIGHT_ROUND_REFITS)
     if body is None:
         return None
     centre, r, e = body
-    xy = cloud @ e.T - centre
+    xy = points @ e.T - centre
     outside = np.linalg.norm(xy, axis=1) - r > PROTRUSION_SHARE * r
     if not outside.any():
         return None
@@ -922,8 +939,10 @@ def _handle(cloud: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray
     if np.linalg.norm(mean) < 1e-12:
         return None
     mean = unit(mean)
-    if np.degrees(np.arccos(np.clip(np.quantile(out @ mean, 0.1), -1.0, 1.0))) > HANDLE_SECTOR_DEG:
+    if np.degrees(np.arccos(np.clip(np.quantile(out @ mean, 0.05), -1.0, 1.0))) > HANDLE_SECTOR_DEG:
         return None  # outside the circle all round: an oval body (a mustard bottle's), not a handle
+    if np.quantile(np.linalg.norm(xy[outside], axis=1) - r, 0.9) < HANDLE_REACH_SHARE * r:
+        return None  # a ridge, not a handle
     return unit(mean @ e), outside
 
 
@@ -941,10 +960,11 @@ def _clear_of_handles(
     body, where a squeeze slips (docs/algorithm.md, section 3). ``along`` (K,) is each cloud
     point's position along the axis.
     """
-    found = _handle(features.cloud, axis)
+    sample = _thinned(features.cloud)
+    found = _handle(sample, axis)
     if found is None or abs(float(found[0] @ closing)) < np.sin(np.radians(HANDLE_UP_DEG)):
         return middle  # no handle, or one on top (or below), off the closing line
-    handle = np.sort(along[found[1]])
+    handle = np.sort((sample[found[1]] - features.centroid) @ axis)
     if float(np.abs(handle - middle).min()) > clearance:
         return middle
     grid = np.arange(along.min() + 0.5 * clearance, along.max() - 0.5 * clearance, 0.001)
@@ -1104,7 +1124,7 @@ def _closings(features: ObjectFeatures):
             ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
-            handle = _handle(features.cloud, a)
+            handle = _handle(_thinned(features.cloud), a)
             if handle is not None:  # a standing mug: first across its body beside the handle, not onto it
                 beside = unit(np.cross(a, handle[0]))
                 near = np.cos(np.radians(NARROWEST_NEW_DEG))
