@@ -27,10 +27,11 @@ _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
 STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median distances of the last circle
 STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
+STRAIGHT_ROUND_HOPELESS = 3.0  # no refit when the first circle's median distance exceeds this many times the limit
 PROTRUSION_SHARE = 0.15  # a point this share of a lying round body's radius outside its circle is a handle's (or a spout's)...
 HANDLE_SECTOR_DEG = 20.0  # ...when 19 in 20 such points lie within this of their mean direction, seen along the axis...
 HANDLE_REACH_SHARE = 0.3  # ...and one in ten stands out by at least this share of the radius
-HANDLE_SAMPLE_POINTS = 3000  # the handle and round-body fits use about this many of the cloud's points
+HANDLE_SAMPLE_POINTS = 1500  # the handle and round-body fits use about this many of the cloud's points
 HANDLE_UP_DEG = 30.0  # a lying round body's handle within this of the table normal does not count in its height, nor move its grasping plane
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
 BOX_FOOTPRINT_FILL = 0.9  # a standing object whose footprint hull fills this much of its bounding rectangle is a box
@@ -193,6 +194,8 @@ def _body_circle(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> tuple
     centre, r, _ = fit_circle(xy)
     for _ in range(refits):
         off = np.abs(np.linalg.norm(xy - centre, axis=1) - r)
+        if r <= 0 or np.median(off) > STRAIGHT_ROUND_HOPELESS * STRAIGHT_ROUND_SHARE * r:
+            return None  # no refit brings a box or a banana onto one circle
         near = off <= STRAIGHT_ROUND_REFIT * np.median(off)
         if near.sum() < 10:
             break
@@ -279,8 +282,10 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     to the axis the ``normals`` vote for (:func:`_round_body_axis`) when that lies more than
     ``ROUND_BODY_NEW_DEG`` from it (from both sides of the rectangle, when taken), the cloud
     seen along it is round once refitted past a handle (``STRAIGHT_ROUND_REFITS``) and the
-    object is longer along it than high: a lying mug whose handle widens its footprint across
-    the body. One view samples a box's faces unevenly, which turns
+    object is longer along it than high or than that circle is wide: a lying mug whose handle
+    widens its footprint across the body. An object as high as it is long stands, unless it is
+    such a round body whose handle (:func:`_handle`) points up: its height is then taken
+    without the handle (a lying mug with its handle up). One view samples a box's faces unevenly, which turns
     the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
     measured and not kept: docs/algorithm.md, section 2.) The horizontal length compared with
@@ -310,12 +315,11 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
         if circle is not None and min(height, 2.0 * circle[1]) < float(np.ptp(body_points @ body)):
             return body, False  # a lying round body whose handle or seen end turned the footprint off it
     length = float(np.ptp(body_points @ horizontal))
-    if height >= length and normals is not None and cloud is not None:  # a lying mug with its handle up is as high as its body, not its handle
-        along = body if body is not None else horizontal
+    if height >= length and body is not None:  # a lying mug with its handle up is as high as its body, not its handle
         sample = _thinned(cloud)
-        handle = _handle(sample, along)
+        handle = _handle(sample, body)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
-            height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), along
+            height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), body
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
