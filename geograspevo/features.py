@@ -27,10 +27,11 @@ _EXTREME_QUANTILE = 0.01  # initial points: this quantile of the slice along the
 STRAIGHT_ROUND_SHARE = 0.1  # a lying object seen along its footprint's long side is a straight cylinder when its points lie this close to one circle (median, share of the radius)
 STRAIGHT_ROUND_REFIT = 2.0  # a refit keeps the points within this many median distances of the last circle
 STRAIGHT_ROUND_REFITS = 2  # refits for a round body's axis (_resting_axis)
-STRAIGHT_ROUND_HOPELESS = 3.0  # no refit when the first circle's median distance exceeds this many times the limit
+STRAIGHT_ROUND_HOPELESS = 3.0  # no (further) refit when a circle's median distance exceeds this many times the limit
 PROTRUSION_SHARE = 0.15  # a point this share of a lying round body's radius outside its circle is a handle's (or a spout's)...
 HANDLE_SECTOR_DEG = 20.0  # ...when 19 in 20 such points lie within this of their mean direction, seen along the axis...
 HANDLE_REACH_SHARE = 0.3  # ...and one in ten stands out by at least this share of the radius
+HANDLE_MIN_POINTS = 10  # ...and there are at least this many (a mug's handle: about 90 of the 1,500 sampled points)
 HANDLE_SAMPLE_POINTS = 1500  # the handle and round-body fits use about this many of the cloud's points
 HANDLE_UP_DEG = 30.0  # a lying round body's handle within this of the table normal does not count in its height, nor move its grasping plane
 NARROWEST_NEW_DEG = 10.0  # the footprint's narrowest width is a frame of its own unless a closing lies within this of it
@@ -44,7 +45,8 @@ _SHADOW_ANGLE_VOXELS = 0.5  # a completed point's line of sight: within this man
 ROUND_RMS_SHARE = 0.05  # a slice is round when its points lie within this RMS share of a circle's radius...
 ROUND_RMS_FLOOR_M = 0.0015  # ...or within this (the sensor's noise; a pen's section is smaller than its noise allows)...
 ROUND_MIN_ARC_DEG = 90.0  # ...and cover at least this arc of it
-ROUND_BODY_PAIRS = 20_000  # normal pairs voting for a lying round body's axis (_round_body_axis), at most
+ROUND_BODY_PAIRS = 20_000  # normal pairs voting for a lying round body's axis (_round_body_axis), about
+ROUND_BODY_MAX_NORMALS = 2_000  # ...from at most this many normals (every k-th beyond)
 ROUND_BODY_MIN_TURN_DEG = 20.0  # a pair votes when its two normals lie at least this far apart...
 ROUND_BODY_LEVEL_DEG = 15.0  # ...and its axis (n_i x n_j) lies within this of the table plane
 ROUND_BODY_WINDOW_DEG = 5  # the axis is the direction with the most level votes within this either side...
@@ -237,10 +239,13 @@ def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     any window ``ROUND_BODY_APART_DEG`` or more from it. A box's faces vote for two edges at
     right angles about equally, a standing cylinder's side for no level direction (its pairs'
     axes are vertical) and its rim for every one: neither passes. The pairs are fixed (each
-    normal with ``ROUND_BODY_PAIRS / M`` others at evenly spread index offsets), so the answer
-    is deterministic.
+    normal with ``ROUND_BODY_PAIRS / M`` others at evenly spread index offsets, of at most
+    ``ROUND_BODY_MAX_NORMALS`` normals: every k-th beyond, or the offsets would shrink to the
+    next index, whose normal is alike in grid order), so the answer is deterministic.
     """
     normals = normals[np.abs(normals @ up) <= np.cos(np.radians(ROUND_BODY_OFF_UP_DEG))]
+    if normals.shape[0] > ROUND_BODY_MAX_NORMALS:  # (voxels of a tip under 5 mm): pairs of neighbours in grid order would be alike
+        normals = normals[:: -(-normals.shape[0] // ROUND_BODY_MAX_NORMALS)]
     m = normals.shape[0]
     if m < 10:
         return None
@@ -912,7 +917,7 @@ def _face_middles(
 
 
 def _thinned(cloud: np.ndarray) -> np.ndarray:
-    """Every k-th point of a (K, 3) cloud, at most about ``HANDLE_SAMPLE_POINTS`` of them: a
+    """Every k-th point of a (K, 3) cloud, k = K // ``HANDLE_SAMPLE_POINTS`` (so 1,500 to 3,000 of them, or all): a
     handle's share of the points stays as observed (voxels as large as a wide fingertip's keep
     two or three of a mug's handle), at a fraction of the fits' cost."""
     return cloud[:: max(1, cloud.shape[0] // HANDLE_SAMPLE_POINTS)]
@@ -936,8 +941,8 @@ def _handle(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarra
     centre, r, e = body
     xy = points @ e.T - centre
     outside = np.linalg.norm(xy, axis=1) - r > PROTRUSION_SHARE * r
-    if not outside.any():
-        return None
+    if np.count_nonzero(outside) < HANDLE_MIN_POINTS:
+        return None  # a stray point or two is no handle
     out = xy[outside] / np.linalg.norm(xy[outside], axis=1, keepdims=True)
     mean = out.sum(axis=0)
     if np.linalg.norm(mean) < 1e-12:
@@ -956,7 +961,7 @@ def _clear_of_handles(
     """Where the grasping plane of a lying round body crosses its ``axis``: ``middle`` (the
     middle of its extent), unless a handle (:func:`_handle`) lies within ``clearance`` of it,
     out to the side (more than ``HANDLE_UP_DEG`` from the table normal, along ``closing``);
-    then the position nearest the middle at least ``clearance`` from every point of the handle
+    then the position nearest the middle more than ``clearance`` from every point of the handle
     and half that from either end, or the middle when there is none.
 
     A mug lying on its side has its handle at mid-length: the slice there meets the handle,

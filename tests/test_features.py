@@ -813,3 +813,29 @@ def test_a_lying_mug_with_its_handle_up_lies():
         cup, table2cam = _rendered_mug(up_handle, elevation, azimuth, "paper-3f")
         body = table2cam @ (up_handle @ [0.0, 0.0, 1.0])
         assert abs(float(np.asarray(cup.major_axis) @ body)) > np.cos(np.radians(5.0)), (elevation, azimuth)
+
+
+def test_round_body_axis_from_many_normals_in_grid_order(rng):
+    """Small tips give many voxels, stored in grid order: 30,000 normals sorted along the arc
+    still vote for the axis (every k-th of them pairs with far ones, not with its neighbour)."""
+    from geograspevo.features import _round_body_axis
+    from geograspevo.geometry import unit
+
+    side, axis = _lying_body_normals(rng, 30.0, n=30_000)
+    normals = unit(side)
+    order = np.argsort(np.arctan2(normals @ np.cross([0.0, 0.0, 1.0], axis), normals[:, 2]))
+    found = _round_body_axis(normals[order], np.array([0.0, 0.0, 1.0]))
+    assert found is not None and abs(float(found @ axis)) > np.cos(np.radians(1.5))
+
+
+def test_a_stray_point_beside_a_round_body_is_no_handle(rng):
+    from geograspevo.features import _handle
+
+    t = np.radians(rng.uniform(-30.0, 210.0, 3000))
+    can = np.c_[rng.uniform(-0.05, 0.05, 3000), 0.04 * np.cos(t), 0.04 * np.sin(t)]
+    x = np.array([1.0, 0.0, 0.0])
+    assert _handle(np.vstack([can, [[0.0, 0.06, 0.0]]]), x) is None
+    u = rng.uniform(-np.pi / 2, np.pi / 2, 200)
+    ring = np.c_[0.028 * np.sin(u), 0.04 + 0.028 * np.cos(u), rng.normal(scale=0.003, size=200)]
+    found = _handle(np.vstack([can, ring]), x)
+    assert found is not None and found[0] @ [0.0, 1.0, 0.0] > np.cos(np.radians(5.0))
