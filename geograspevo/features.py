@@ -94,7 +94,7 @@ class ObjectFeatures:
     leaf: float
     tree: cKDTree
     predicted: np.ndarray | None = None  # (M,) bool: True for points completed on the unseen side (not observed)
-    cache: dict = dataclasses.field(default_factory=dict, repr=False)  # lazily built: the shadow check's index, the normal support per radius
+    cache: dict = dataclasses.field(default_factory=dict, repr=False)  # lazily built: the shadow check's index, the normal support per radius, the handle per axis
 
     @property
     def n_voxels(self) -> int:
@@ -188,8 +188,7 @@ def _body_circle(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> tuple
     """The circle (N, 3) points lie on seen along ``axis`` when they form a straight cylinder
     along it (:func:`_straight_round`): its centre (2,) and radius in the basis ``e`` (2, 3)
     orthogonal to the axis, and that basis; None when they do not."""
-    e1 = unit(np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))]))
-    e = np.stack([e1, np.cross(axis, e1)])
+    e = np.stack(_plane_basis(axis))
     xy = points @ e.T
     if xy.shape[0] < 10 or not np.isfinite(xy).all():
         return None
@@ -218,11 +217,12 @@ def _straight_round(points: np.ndarray, axis: np.ndarray, refits: int = 0) -> bo
     return _body_circle(points, axis, refits) is not None
 
 
-def _table_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the table plane of normal ``up`` (the footprint's basis)."""
-    helper = np.eye(3)[int(np.argmin(np.abs(up)))]
-    e1 = unit(np.cross(up, helper))
-    return e1, np.cross(up, e1)
+def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane of unit ``normal`` (the table's: the footprint's basis;
+    an axis's: the section's)."""
+    helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
+    e1 = unit(np.cross(normal, helper))
+    return e1, np.cross(normal, e1)
 
 
 def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
@@ -252,7 +252,7 @@ def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     offsets = np.unique(np.linspace(1, m - 1, max(1, min(m - 1, ROUND_BODY_PAIRS // m))).astype(np.int64))
     i = np.repeat(np.arange(m), offsets.size)
     j = (i + np.tile(offsets, m)) % m
-    e1, e2 = _table_basis(up)
+    e1, e2 = _plane_basis(up)
     basis = np.stack([e1, e2, up], axis=1)
     a, b = normals[i] @ basis, normals[j] @ basis  # in the table's basis: the cross product's last component is its rise
     cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
@@ -314,15 +314,19 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     enough = above.sum() >= max(FOOT_SKIRT_MIN_POINTS, FOOT_SKIRT_MIN_SHARE * h.size)  # not a knob on a tray
     body_points = points[above] if enough else points
     body = None if normals is None or cloud is None else _round_body_axis(normals, up)
+    sample, circle = None, None
     if body is not None and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held):
-        circle = _body_circle(_thinned(cloud), body, STRAIGHT_ROUND_REFITS)
+        sample = _thinned(cloud)
+        circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
         # as high as its round section: a handle on top does not stand a lying mug up
         if circle is not None and min(height, 2.0 * circle[1]) < float(np.ptp(body_points @ body)):
             return body, False  # a lying round body whose handle or seen end turned the footprint off it
     length = float(np.ptp(body_points @ horizontal))
     if height >= length and body is not None:  # a lying mug with its handle up is as high as its body, not its handle
-        sample = _thinned(cloud)
-        handle = _handle(sample, body)
+        if sample is None:
+            sample = _thinned(cloud)
+            circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
+        handle = None if circle is None else _handle(sample, body, circle)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
             height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), body
             length = float(np.ptp(body_points @ horizontal))
@@ -923,7 +927,7 @@ def _thinned(cloud: np.ndarray) -> np.ndarray:
     return cloud[:: max(1, cloud.shape[0] // HANDLE_SAMPLE_POINTS)]
 
 
-def _handle(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _handle(points: np.ndarray, axis: np.ndarray, body: tuple | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """A handle standing out of a round body along ``axis``: the unit direction (3,) from the
     axis towards it and which of the (M, 3) points (an object's cloud, :func:`_thinned`) are
     its (M,) bool; None without one.
@@ -933,9 +937,10 @@ def _handle(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarra
     it, 19 in 20 of them within ``HANDLE_SECTOR_DEG`` of their mean direction from the axis (a
     handle stands out on one side; an oval body's wide sides lie outside any circle on two), and
     a tenth of them more than ``HANDLE_REACH_SHARE`` of the radius out (a mug's reach 0.4 to 0.6;
-    a lying mustard bottle's flattened side, 0.2 to 0.3, is no handle).
+    a lying mustard bottle's flattened side, 0.2 to 0.3, is no handle). ``body``: that circle,
+    when already fitted to these points along this axis.
     """
-    body = _body_circle(points, axis, STRAIGHT_ROUND_REFITS)
+    body = _body_circle(points, axis, STRAIGHT_ROUND_REFITS) if body is None else body
     if body is None:
         return None
     centre, r, e = body
@@ -955,6 +960,18 @@ def _handle(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return unit(mean @ e), outside
 
 
+def _object_handle(features: ObjectFeatures, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`_handle` of an object's thinned cloud along ``axis``, with those points (the
+    handle's direction, its mask, the points), computed once per object and axis: a frame
+    rebuilt without the completion (:func:`observed_frame`) asks again."""
+    key = ("handle", np.asarray(axis, dtype=np.float64).tobytes())
+    if key not in features.cache:
+        sample = _thinned(features.cloud)
+        found = _handle(sample, axis)
+        features.cache[key] = None if found is None else (found[0], found[1], sample)
+    return features.cache[key]
+
+
 def _clear_of_handles(
     features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, along: np.ndarray, middle: float, clearance: float
 ) -> float:
@@ -969,11 +986,11 @@ def _clear_of_handles(
     body, where a squeeze slips (docs/algorithm.md, section 3). ``along`` (K,) is each cloud
     point's position along the axis.
     """
-    sample = _thinned(features.cloud)
-    found = _handle(sample, axis)
+    found = _object_handle(features, axis)
     if found is None or abs(float(found[0] @ closing)) < np.sin(np.radians(HANDLE_UP_DEG)):
         return middle  # no handle, or one on top (or below), off the closing line
-    handle = np.sort((sample[found[1]] - features.centroid) @ axis)
+    direction, mask, sample = found
+    handle = np.sort((sample[mask] - features.centroid) @ axis)
     if float(np.abs(handle - middle).min()) > clearance:
         return middle
     grid = np.arange(along.min() + 0.5 * clearance, along.max() - 0.5 * clearance, 0.001)
@@ -1133,7 +1150,7 @@ def _closings(features: ObjectFeatures):
             ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
-            handle = _handle(_thinned(features.cloud), a)
+            handle = _object_handle(features, a)
             if handle is not None:  # a standing mug: first across its body beside the handle, not onto it
                 beside = unit(np.cross(a, handle[0]))
                 near = np.cos(np.radians(NARROWEST_NEW_DEG))
@@ -1212,7 +1229,7 @@ def _footprint_hull(points: np.ndarray, up: np.ndarray) -> tuple | None:
     extent along and across each edge (H,), and the basis; None without a hull."""
     from scipy.spatial import ConvexHull, QhullError
 
-    e1, e2 = _table_basis(up)
+    e1, e2 = _plane_basis(up)
     flat = np.stack([points @ e1, points @ e2], axis=1)
     try:
         hull = flat[ConvexHull(flat).vertices]

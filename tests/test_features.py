@@ -744,7 +744,7 @@ def test_the_grasping_plane_of_a_lying_mug_moves_off_its_handle(rng):
     x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
     for handle in (True, False):
         cloud = _lying_mug_cloud(rng, handle)
-        feats = SimpleNamespace(cloud=cloud, centroid=np.zeros(3))
+        feats = SimpleNamespace(cloud=cloud, centroid=np.zeros(3), cache={})
         along = cloud @ x
         middle = 0.5 * (along.min() + along.max())
         plane = _clear_of_handles(feats, x, y, along, middle, 0.01)
@@ -759,16 +759,16 @@ def test_the_grasping_plane_of_a_lying_mug_moves_off_its_handle(rng):
     twin = np.vstack([cloud, ring * [1.0, -1.0, 1.0]])  # outside on two opposite sides: an oval body's, not a handle
     along = twin @ x
     middle = 0.5 * (along.min() + along.max())
-    assert _clear_of_handles(SimpleNamespace(cloud=twin, centroid=np.zeros(3)), x, y, along, middle, 0.01) == middle
+    assert _clear_of_handles(SimpleNamespace(cloud=twin, centroid=np.zeros(3), cache={}), x, y, along, middle, 0.01) == middle
     oval = np.c_[rng.uniform(-0.05, 0.05, 4000), 0.03 * np.cos(t := rng.uniform(0, np.pi, 4000)), 0.06 * np.sin(t)]
     along = oval @ x
-    assert _clear_of_handles(SimpleNamespace(cloud=oval, centroid=np.zeros(3)), x, y, along, 0.0, 0.01) == 0.0  # not a round body
+    assert _clear_of_handles(SimpleNamespace(cloud=oval, centroid=np.zeros(3), cache={}), x, y, along, 0.0, 0.01) == 0.0  # not a round body
     on_top = _lying_mug_cloud(rng, handle=False)
     u = rng.uniform(-np.pi / 2, np.pi / 2, 800)
     on_top = np.vstack([on_top, np.c_[0.028 * np.sin(u), rng.normal(scale=0.004, size=800), 0.084 + 0.028 * np.cos(u)]])
     along = on_top @ x
     middle = 0.5 * (along.min() + along.max())
-    assert _clear_of_handles(SimpleNamespace(cloud=on_top, centroid=np.zeros(3)), x, y, along, middle, 0.01) == middle  # a handle on top is off the closing line
+    assert _clear_of_handles(SimpleNamespace(cloud=on_top, centroid=np.zeros(3), cache={}), x, y, along, middle, 0.01) == middle  # a handle on top is off the closing line
 
 
 def _rendered_mug(rotation: np.ndarray, elevation: float, azimuth: float, gripper: str):
