@@ -123,6 +123,51 @@ def mug(handle_radius: float = 0.028, handle_tube: float = 0.006, segments: int 
     return np.vstack([cv, hv]), np.vstack([ct, _outward(hv, np.asarray(tris, dtype=np.int64)) + len(cv)])
 
 
+def _ellipsoid(rx: float, rz: float, n: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """A solid of revolution with an elliptic profile, ``2 rx`` across and ``2 rz`` high (a lemon, an apple)."""
+    a = np.linspace(-np.pi / 2, np.pi / 2, n)
+    return revolve([(0.0, 0.0)] + [(float(rx * np.cos(x)), float(rz + rz * np.sin(x))) for x in a[1:-1]] + [(0.0, 2 * rz)])
+
+
+def _merged(*parts: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh of several closed parts (they may overlap: rendering and ray casting need no union)."""
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    return np.vstack([v for v, _ in parts]), np.vstack([t + o for (_, t), o in zip(parts, offsets)])
+
+
+def _moved(part: tuple[np.ndarray, np.ndarray], shift=(0.0, 0.0, 0.0), lay: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """A part shifted by ``shift`` (m), first laid down (turned 90 degrees about y: z becomes x) with ``lay``."""
+    v, t = part
+    if lay:
+        v = np.c_[v[:, 2], v[:, 1], -v[:, 0]]
+    return v + np.asarray(shift, dtype=np.float64), _outward(v, t)
+
+
+def drill() -> tuple[np.ndarray, np.ndarray]:
+    """An L-shaped power drill (like YCB's 035): a 180 x 50 x 60 mm barrel on top of a 50 x 45 x
+    130 mm handle set towards one end, two closed boxes."""
+    return _merged(_moved(box(0.18, 0.05, 0.06), (0.0, 0.0, 0.12)), _moved(box(0.05, 0.045, 0.13), (0.045, 0.0025, 0.0)))
+
+
+def hammer() -> tuple[np.ndarray, np.ndarray]:
+    """A 280 mm handle, 28 mm across, with a 110 x 30 x 30 mm head across one end."""
+    return _merged(_moved(cylinder(0.014, 0.28), (-0.14, 0.0, 0.015), lay=True), _moved(box(0.03, 0.11, 0.03), (0.135, 0.0, 0.0)))
+
+
+def spray_bottle() -> tuple[np.ndarray, np.ndarray]:
+    """A 100 x 60 x 170 mm body with a trigger head and a nozzle on top, off centre."""
+    return _merged(box(0.1, 0.06, 0.17), _moved(box(0.035, 0.05, 0.06), (0.02, 0.0, 0.165)), _moved(box(0.07, 0.025, 0.02), (-0.01, 0.0, 0.2)))
+
+
+def c_clamp() -> tuple[np.ndarray, np.ndarray]:
+    """A C of 20 mm bars (like YCB's clamps, 050 to 052): a 130 mm spine and two 85 mm jaws."""
+    return _merged(box(0.025, 0.02, 0.13), _moved(box(0.085, 0.02, 0.025), (0.03, 0.0, 0.0)), _moved(box(0.085, 0.02, 0.025), (0.03, 0.0, 0.105)))
+
+
+_PEAR = [(0.0, 0.0), (0.02, 0.002), (0.033, 0.02), (0.034, 0.035), (0.028, 0.055), (0.02, 0.075), (0.017, 0.09), (0.01, 0.1), (0.0, 0.102)]
+_JAR = [(0.0, 0.0), (0.034, 0.0), (0.04, 0.008), (0.04, 0.075), (0.03, 0.085), (0.03, 0.095), (0.0, 0.095)]
+
+
 def _outward(v: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Triangles flipped, if need be, so that the enclosed volume is positive (normals outward)."""
     volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0
@@ -145,6 +190,19 @@ SHAPES = {
 EXTRA_SHAPES = {
     "round_bowl": round_bowl,
     "mug": mug,
+    # two sets of shapes measured after the fact (docs/evaluation.md, "Shapes not tuned on")
+    "lemon": lambda: _ellipsoid(0.027, 0.035),
+    "apple": lambda: _ellipsoid(0.038, 0.036),
+    "pear": lambda: revolve(_PEAR),
+    "wood_block": lambda: box(0.085, 0.085, 0.2),
+    "foam_brick": lambda: box(0.05, 0.075, 0.05),
+    "drill": drill,
+    "hammer": hammer,
+    "spray_bottle": spray_bottle,
+    "c_clamp": c_clamp,
+    "cross": lambda: _merged(box(0.16, 0.035, 0.035), _moved(box(0.035, 0.16, 0.035), (0.0, 0.0, 0.0005))),
+    "t_bar": lambda: _merged(box(0.2, 0.03, 0.03), _moved(box(0.03, 0.12, 0.03), (0.085, 0.0, 0.0005))),
+    "jar": lambda: revolve(_JAR),
 }
 
 

@@ -55,6 +55,11 @@ ROUND_BODY_RIVAL = 0.7  # ...and more than 1 / this times the votes of any direc
 ROUND_BODY_APART_DEG = 30
 ROUND_BODY_OFF_UP_DEG = 20.0  # only normals at least this far from the table normal vote (not a top face's)
 ROUND_BODY_NEW_DEG = 10.0  # it replaces the footprint's or PCA axis when it lies further than this from it
+FACE_LEVEL_DEG = 20.0  # a lying object's side faces: normals within this of the table plane (_face_axis)...
+FACE_WINDOW_DEG = 4  # ...vote for their direction modulo 90 degrees; a face direction is the window this either side with the most...
+FACE_MIN_SHARE = 0.5  # ...holding at least this share of them...
+FACE_MIN_NORMALS = 30  # ...of at least this many
+FACE_NEW_DEG = 10.0  # the nearer face direction replaces the PCA axis when that lies further than this from both
 
 
 @dataclass(frozen=True, eq=False)
@@ -274,6 +279,35 @@ def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
 
 
+def _face_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    """A direction (3,) in the table plane along a side face of a lying prismatic object (an
+    L-shaped tool, a block whose footprint is not a rectangle), voted for by its (M, 3) normals,
+    or None when no direction stands out.
+
+    The normals within ``FACE_LEVEL_DEG`` of the table plane vote for their direction modulo 90
+    degrees (a face and the faces at right angles to it alike), in 1-degree bins; the winner is
+    the ``2 FACE_WINDOW_DEG + 1``-degree window with the most votes when it holds at least
+    ``FACE_MIN_SHARE`` of at least ``FACE_MIN_NORMALS`` of them, refined to their mean. A lying
+    solid of revolution's normals (a can's, a bottle's) face across its axis or along it, so
+    they vote for it too; a banana's or a pear's turn with the surface and spread over the bins.
+    """
+    level = normals[np.abs(normals @ up) <= np.sin(np.radians(FACE_LEVEL_DEG))]
+    if level.shape[0] < FACE_MIN_NORMALS:
+        return None
+    e1, e2 = _plane_basis(up)
+    angle = np.degrees(np.arctan2(level @ e2, level @ e1)) % 90.0
+    votes = np.bincount(np.minimum(angle.astype(np.int64), 89), minlength=90)
+    w = FACE_WINDOW_DEG
+    window = np.convolve(np.r_[votes[-w:], votes, votes[:w]], np.ones(2 * w + 1), "valid")
+    k = int(np.argmax(window))
+    if window[k] < FACE_MIN_SHARE * angle.size:
+        return None
+    near = np.abs((angle - k - 0.5 + 45.0) % 90.0 - 45.0) <= w + 0.5
+    turn = np.radians(4.0 * angle[near])  # the mean of directions modulo 90 degrees: of 4 times their angle
+    theta = np.arctan2(np.sin(turn).mean(), np.cos(turn).mean()) / 4.0
+    return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
+
+
 def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """Major axis of an object resting on a table with normal ``up``.
 
@@ -290,7 +324,13 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     object is longer along it than high or than that circle is wide: a lying mug whose handle
     widens its footprint across the body. An object as high as it is long stands, unless it is
     such a round body whose handle (:func:`_handle`) points up: its height is then taken
-    without the handle (a lying mug with its handle up). One view samples a box's faces unevenly, which turns
+    without the handle (a lying mug with its handle up). Last, a lying object whose side faces'
+    normals vote for a direction (:func:`_face_axis`), neither it nor the one at right angles
+    lying within ``FACE_NEW_DEG`` of the axis (of either side of the rectangle, when taken),
+    takes the one of the two nearer to it as its axis: a lying L-shape's PCA axis runs between
+    its arms, and a cross's hull fills 94 % of a rectangle set diagonally across it. (Whether
+    the object stands is decided before, along the first axis: a leaning box is not stood up
+    by a face shorter than it is high.) One view samples a box's faces unevenly, which turns
     the PCA axis off its sides by tens of degrees; a free 3-D PCA axis runs diagonally through
     a mug's handle or a partial view's visible faces. (The rectangle for every footprint was
     measured and not kept: docs/algorithm.md, section 2.) The horizontal length compared with
@@ -332,6 +372,12 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
+    face = None if normals is None else _face_axis(normals, up)
+    if face is not None:  # a lying L-shape or cross: its PCA axis, or its hull's rectangle, runs diagonally between its arms
+        sides = (face, np.cross(up, face))
+        if all(abs(float(d @ a)) < np.cos(np.radians(FACE_NEW_DEG)) for d in sides for a in held):
+            near = max(sides, key=lambda d: abs(float(d @ horizontal)))
+            horizontal = near if near @ horizontal > 0 else -near
     return horizontal, False
 
 

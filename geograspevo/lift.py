@@ -400,6 +400,9 @@ def _mass_properties(hull: _Hull, density: float) -> tuple[float, np.ndarray, np
     return float(mass), centroid + ref, np.trace(cov) * np.eye(3) - cov
 
 
+PART_MIN_SHARE = 0.05  # a mesh's closed parts are decomposed one by one when each part's hull holds at least this share of the whole hull
+
+
 def _slab_pieces(vertices: np.ndarray, triangles: np.ndarray, n_pieces: int, source: str) -> list[_Hull]:
     """Cut a mesh across its principal axis into ``n_pieces`` slabs and take each slab's hull.
 
@@ -434,15 +437,55 @@ def _slab_pieces(vertices: np.ndarray, triangles: np.ndarray, n_pieces: int, sou
     return pieces
 
 
+def _parts(vertices: np.ndarray, triangles: np.ndarray, min_share: float) -> list[np.ndarray]:
+    """The triangles (index arrays into ``triangles``) of each connected part of a mesh made of
+    several closed parts (a procedural drill of two boxes, a mug whose handle is a mesh of its
+    own), vertices welded by position (an STL's triangles share none); one part when any part's
+    hull holds less than ``min_share`` of the whole hull's volume (a scan's loose fragments)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, welded = np.unique(np.round(vertices, 9), axis=0, return_inverse=True)
+    welded = welded.reshape(-1)[triangles]
+    n = int(welded.max()) + 1
+    rows, cols = welded[:, [0, 1, 2]].ravel(), welded[:, [1, 2, 0]].ravel()
+    count, label = connected_components(coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n)), directed=False)
+    if count < 2:
+        return [np.arange(triangles.shape[0])]
+    tri_label = label[welded[:, 0]]
+    parts = [np.flatnonzero(tri_label == k) for k in range(count)]
+    whole = _mass_properties(_convex_hull(vertices, "object"), 1.0)[0]
+    for part in parts:
+        used = np.unique(triangles[part])
+        try:
+            share = _mass_properties(_convex_hull(vertices[used], "object part"), 1.0)[0] / whole
+        except GeometryError:
+            return [np.arange(triangles.shape[0])]
+        if used.size < 4 or share < min_share:
+            return [np.arange(triangles.shape[0])]
+    return parts
+
+
 def _object_shape(vertices: np.ndarray, triangles: np.ndarray, params: "LiftParams") -> tuple[_Hull, tuple[_Hull, ...]]:
-    """The object's convex hull, and its collision shape: the hull, or slab pieces (whose union
-    has the same hull) when the object is markedly concave."""
+    """The object's convex hull, and its collision shape: the hull, or convex pieces (whose union
+    has the same hull) when the object is markedly concave. A mesh of several closed parts
+    (:func:`_parts`) is decomposed part by part: each part's hull, or its slabs when the part is
+    itself markedly concave; one part's mesh is cut into slabs (:func:`_slab_pieces`)."""
     hull = _convex_hull(vertices, "object")
     if params.decompose_pieces <= 1:
         return hull, (hull,)
-    pieces = _slab_pieces(vertices, triangles, params.decompose_pieces, "object")
     volume = lambda h: _mass_properties(h, 1.0)[0]  # noqa: E731
-    if not pieces or sum(volume(h) for h in pieces) >= params.decompose_max_fill * volume(hull):
+    pieces = []
+    for part in _parts(vertices, triangles, PART_MIN_SHARE):
+        used, local = np.unique(triangles[part], return_inverse=True)
+        v, t = vertices[used], local.reshape(-1, 3)
+        part_hull = _convex_hull(v, "object part")
+        slabs = _slab_pieces(v, t, params.decompose_pieces, "object")
+        if slabs and sum(volume(h) for h in slabs) < params.decompose_max_fill * volume(part_hull):
+            pieces.extend(slabs)
+        else:
+            pieces.append(part_hull)
+    if sum(volume(h) for h in pieces) >= params.decompose_max_fill * volume(hull):
         return hull, (hull,)
     return hull, tuple(pieces)
 

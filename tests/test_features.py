@@ -695,6 +695,15 @@ def test_straight_round_refits_past_a_handle(rng):
     assert _straight_round(points, x, refits=2)
 
 
+def _table_to_view(elevation: float, azimuth: float) -> np.ndarray:
+    """The rotation (3, 3) from the table frame into the camera frame of test_cluster._view."""
+    e, a = np.radians(elevation), np.radians(azimuth)
+    z = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z])
+
+
 def test_a_lying_mug_s_axis_is_its_body_s_whatever_its_handle_does():
     """Rendered: the mug of benchmarks/shapes.py lying along y with its handle out sideways and
     dipping 33 degrees (its stable pose on body and handle), 102 mm across against 95 mm long.
@@ -714,11 +723,7 @@ def test_a_lying_mug_s_axis_is_its_body_s_whatever_its_handle_does():
     body = dip @ lay @ [0.0, 0.0, 1.0]
     for elevation, azimuth in ((35, 45), (50, 270), (50, 315), (50, 0), (35, 180)):
         points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (lying, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
-        e, a = np.radians(elevation), np.radians(azimuth)
-        z = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
-        x = np.cross(z, [0, 0, 1.0])
-        x /= np.linalg.norm(x)
-        axis = np.stack([x, np.cross(z, x), z]) @ body  # in the camera frame, as _view builds it
+        axis = _table_to_view(elevation, azimuth) @ body
         (cup,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
         assert np.degrees(np.arccos(min(1.0, abs(float(np.asarray(cup.major_axis) @ axis))))) < 3.0, (elevation, azimuth)
 
@@ -839,3 +844,51 @@ def test_a_stray_point_beside_a_round_body_is_no_handle(rng):
     ring = np.c_[0.028 * np.sin(u), 0.04 + 0.028 * np.cos(u), rng.normal(scale=0.003, size=200)]
     found = _handle(np.vstack([can, ring]), x)
     assert found is not None and found[0] @ [0.0, 1.0, 0.0] > np.cos(np.radians(5.0))
+
+
+def test_face_axis_is_the_direction_of_a_prism_s_side_faces(rng):
+    from geograspevo.features import _face_axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    theta = np.radians(27.0)
+    faces = np.array([[np.cos(theta), np.sin(theta)], [-np.sin(theta), np.cos(theta)]])  # two faces at right angles
+    side = np.repeat(faces, 300, axis=0) * rng.choice([-1.0, 1.0], 600)[:, None]
+    side = np.c_[side + rng.normal(0.0, 0.03, side.shape), rng.normal(0.0, 0.05, 600)]
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    normals = np.vstack([side, np.tile(up, (400, 1))])  # a top face does not vote
+    axis = _face_axis(normals, up)
+    assert axis is not None and abs(axis @ up) < 1e-12
+    off = np.degrees(np.arctan2(axis[1], axis[0])) % 90.0
+    assert abs(off - 27.0) < 1.0
+    spread = rng.uniform(0.0, 2.0 * np.pi, 600)  # a bent or round outline: every direction alike
+    assert _face_axis(np.c_[np.cos(spread), np.sin(spread), np.zeros(600)], up) is None
+    assert _face_axis(side[:20], up) is None  # too few to tell
+
+
+def test_a_lying_l_shape_is_closed_along_its_arms_not_across_the_diagonal():
+    """Rendered: an L-shaped "drill" (a 180 x 60 mm barrel on a 130 x 50 mm handle, both 45 to
+    50 mm thick) lying on its side. Its footprint fills too little of a rectangle and its PCA
+    axis runs 40 to 50 degrees off both arms, so the grasps closed diagonally across the corner
+    (friction 0.5 to 0.64 needed); the side faces' normals vote for the arms' directions."""
+    from test_cluster import _box, _view
+
+    from benchmarks.shapes import box
+    from geograspevo import detect
+
+    bv, bt = box(0.18, 0.05, 0.06)
+    hv, ht = box(0.05, 0.045, 0.13)
+    v = np.vstack([bv + [0.0, 0.0, 0.12], hv + [0.045, 0.0025, 0.0]])
+    t = np.vstack([bt, ht + len(bv)])
+    for yaw in (0.0, 35.0, 70.0):
+        c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+        lying = v @ rot.T
+        lying -= [lying[:, 0].mean(), lying[:, 1].mean(), lying[:, 2].min()]
+        barrel = rot @ [1.0, 0.0, 0.0]
+        for elevation, azimuth in ((50, 30), (65, 200)):
+            points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (lying, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
+            along = _table_to_view(elevation, azimuth) @ barrel
+            objects = [o for o in detect(points, "paper-3f", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+            assert len(objects) == 1, (yaw, elevation, azimuth)
+            turn = np.degrees(np.arccos(min(1.0, abs(float(np.asarray(objects[0].major_axis) @ along)))))
+            assert min(turn, 90.0 - turn) < 3.0, (yaw, elevation, azimuth, turn)

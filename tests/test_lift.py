@@ -441,6 +441,43 @@ def test_convex_objects_keep_their_hull_concave_ones_are_cut_into_pieces():
     assert len(single) == 1
 
 
+def _seven():
+    """A "7" of two closed boxes lying on z = 0 (a procedural drill): a barrel along x and a
+    handle along y meeting it at one end, sharing no vertex."""
+    va, ta = _box((0.18, 0.06, 0.05), (0.0, 0.155, 0.025))
+    vb, tb = _box((0.05, 0.13, 0.045), (0.045, 0.065, 0.0225))
+    return np.vstack([va, vb]), np.vstack([ta, tb + len(va)])
+
+
+def _inside(hull, point) -> bool:
+    return bool(np.all(hull.equations[:, :3] @ point + hull.equations[:, 3] <= 1e-9))
+
+
+def test_a_mesh_of_closed_parts_is_decomposed_part_by_part():
+    from geograspevo.lift import _object_shape, _parts
+
+    v, t = _seven()
+    assert len(_parts(v, t, 0.05)) == 2
+    hull, pieces = _object_shape(v, t, LiftParams())
+    volumes = sorted(_mass_properties(p, 1.0)[0] for p in pieces)
+    assert np.allclose(volumes, sorted([0.05 * 0.13 * 0.045, 0.18 * 0.06 * 0.05]), rtol=1e-9)  # each box's own hull
+    corner = np.array([-0.02, 0.10, 0.02])  # under the barrel, left of the handle: inside the hull, outside the object
+    assert _inside(hull, corner) and not any(_inside(p, corner) for p in pieces)
+
+
+def test_parts_weld_shared_corners_and_ignore_loose_fragments():
+    from geograspevo.lift import _parts
+
+    v, t = _box()
+    soup = v[t].reshape(-1, 3)  # an STL's triangles: each with its own three vertices
+    assert len(_parts(soup, np.arange(soup.shape[0]).reshape(-1, 3), 0.05)) == 1
+    speck_v, speck_t = _box((0.005, 0.005, 0.005), (0.2, 0.0, 0.0025))  # a scan's loose fragment
+    both_v = np.vstack([v, speck_v])
+    both_t = np.vstack([t, speck_t + len(v)])
+    assert len(_parts(both_v, both_t, 0.05)) == 1
+    assert len(_parts(both_v, both_t, 1e-9)) == 2
+
+
 def test_grasp_across_a_curved_object_meets_its_surface_not_its_hull():
     v, t = _arc_tube(angle_deg=180.0)  # a half ring: its hull fills the half disc inside it
     r, tube = 0.08, 0.018
