@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import SightLines
+from .geometry import SightLines, voxel_representatives
 from .plane import signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "hidden_by_others", "outside_view"]
@@ -108,3 +108,46 @@ def outside_view(points: np.ndarray, intrinsics) -> np.ndarray:
     m = VIEW_MARGIN_PX
     inside = (z > 0) & (u >= m - 0.5) & (u <= intrinsics.width - 0.5 - m) & (v >= m - 0.5) & (v <= intrinsics.height - 0.5 - m)
     return ~inside
+
+
+OWN_EARLY_MAX = 1.0  # a closing tip may meet its own object at most this many tip radii before its contact...
+OWN_REACH = 2.0  # ...over the last this many tip radii of its stroke
+OWN_SPACING = 1.0 / 3.0  # the object's points for that check: one per this share of a tip radius
+
+
+def own_points(cloud: np.ndarray, radius: float, cache: dict) -> tuple[np.ndarray, cKDTree]:
+    """An object's (N, 3) cloud thinned to one point per ``OWN_SPACING`` tip radii, and its
+    tree, for :func:`own_clear`; built once per tip radius and kept in ``cache``."""
+    key = ("own", radius)
+    if key not in cache:
+        rep, _ = voxel_representatives(cloud, OWN_SPACING * radius)
+        cache[key] = (cloud[rep], cKDTree(cloud[rep]))
+    return cache[key]
+
+
+def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: np.ndarray, tree: cKDTree) -> np.ndarray:
+    """(K,) whether a tip sphere of ``radius`` closing onto its contact, its centre moving from
+    ``centres + OWN_REACH radius outward`` to each of the (K, 3) ``centres``, meets none of the
+    object's own (P, 3) ``points`` (``tree`` over them) more than ``OWN_EARLY_MAX`` radii before
+    it gets there: a wall beside the contact (a clamp's jaw) would stop it early. A tip closing
+    along its contact's normal meets the surface at its contact; onto a flat face tilted by t it
+    meets it ``r (1 - cos t) / cos t`` early, one radius at 60 degrees, and onto a convex one
+    later than that."""
+    if centres.shape[0] == 0 or points.shape[0] == 0:
+        return np.ones(centres.shape[0], dtype=bool)
+    reach = OWN_REACH * radius
+    hits = tree.query_ball_point(centres + 0.5 * reach * outward, 0.5 * reach + radius)
+    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    if counts.sum() == 0:
+        return np.ones(centres.shape[0], dtype=bool)
+    flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
+    rows = np.repeat(np.arange(len(hits)), counts)
+    d = points[flat] - centres[rows]
+    along = d @ outward
+    off2 = np.einsum("ij,ij->i", d, d) - along**2
+    met = off2 < radius**2
+    touch = np.where(met, along + np.sqrt(np.maximum(radius**2 - off2, 0.0)), -np.inf)  # the centre's offset when it first touches
+    touch = np.where(touch <= reach, touch, -np.inf)
+    worst = np.full(len(hits), -np.inf)
+    np.maximum.at(worst, rows, touch)
+    return worst <= OWN_EARLY_MAX * radius

@@ -14,7 +14,7 @@ import numpy as np
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
-from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, table_clear, tip_centres
+from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, own_clear, own_points, table_clear, tip_centres
 from .errors import ConfigError, GeometryError
 from .features import camera_outside, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, with_outline
 from .filtering import band_pass
@@ -88,25 +88,29 @@ def _tip_checks(features, side, gripper: GripperSpec, plane, obstacles, object_i
     """Per-contact fingertip checks of one side's candidate sets.
 
     The tip sphere at its contact keeps ``TABLE_CLEARANCE_M`` above the table and contains no
-    point of another object. (The start of each tip's stroke, which depends on the tuple's
-    line, is checked by the ranking.)
+    point of another object, and closing onto its contact along the frame's closing line it
+    meets no point of the object itself much earlier (:func:`collision.own_clear`). (The start
+    of each tip's stroke, which depends on the tuple's line, is checked by the ranking.)
 
     Returns the masks ``(thumb_ok, [finger_ok, ...])`` and the number of candidate tuples each
-    check removes: ``{"table": n, "objects": n}`` (counted in that order).
+    check removes: ``{"table": n, "objects": n, "self": n}`` (counted in that order).
     """
     radius = 0.5 * gripper.tip_size_m
     pts = features.points
     sets = [side.thumb, *side.fingers]
-    table_ok, objects_ok = [], []
+    own, own_tree = own_points(features.cloud, radius, features.cache)
+    table_ok, objects_ok, self_ok = [], [], []
     for j, idx in enumerate(sets):
         centres = tip_centres(pts[idx], side.closing, radius, is_thumb=j == 0)
         table_ok.append(table_clear(centres, plane, radius))
         objects_ok.append(objects_clear(centres, radius, obstacles, object_id) if obstacles is not None else np.ones(idx.size, bool))
+        self_ok.append(own_clear(centres, -side.closing if j == 0 else side.closing, radius, own, own_tree))
     total = int(np.prod([idx.size for idx in sets], dtype=object))
     after_table = int(np.prod([int(m.sum()) for m in table_ok], dtype=object))
     after_both = int(np.prod([int((a & b).sum()) for a, b in zip(table_ok, objects_ok)], dtype=object))
-    masks = [a & b for a, b in zip(table_ok, objects_ok)]
-    return masks, {"table": total - after_table, "objects": after_table - after_both}
+    masks = [a & b & c for a, b, c in zip(table_ok, objects_ok, self_ok)]
+    after_all = int(np.prod([int(m.sum()) for m in masks], dtype=object))
+    return masks, {"table": total - after_table, "objects": after_table - after_both, "self": after_both - after_all}
 
 
 def _opening_rejections(features, side, gripper: GripperSpec) -> int:
@@ -285,8 +289,8 @@ def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[
     if side.reason:
         return side.reason
     if not side.complete:
-        what = "the table" if counts["table"] and not counts["objects"] else (
-            "another object" if counts["objects"] and not counts["table"] else "the table or another object")
+        hit = [what for key, what in (("table", "the table"), ("objects", "another object"), ("self", "the object beside its contact")) if counts.get(key)]
+        what = " or ".join(hit) if hit else "the table or another object"
         return f"{frame.name}: every candidate's fingertip would hit {what}"
     return f"{frame.name}: no feasible finger tuple with the thumb on side {_SIDE_NAMES[side_index]}"
 
@@ -349,7 +353,7 @@ def grasp_object(
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
     reasons: list[str] = []
-    rejected = {"table": 0, "objects": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0}
+    rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.

@@ -68,3 +68,56 @@ def test_points_outside_the_image_were_not_seen():
         [0.0, 0.0, -0.2],  # behind the camera
     ])
     np.testing.assert_array_equal(outside_view(q, k), [False, True, True, True])
+
+
+def _grid(u: np.ndarray, v: np.ndarray, origin, step=0.001, half=0.05):
+    """Points of a square patch through ``origin`` spanned by unit vectors u and v."""
+    s = np.arange(-half, half + 1e-12, step)
+    a, b = np.meshgrid(s, s, indexing="ij")
+    return np.asarray(origin, dtype=np.float64) + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+
+
+def test_own_clear_passes_a_tip_onto_a_face_and_stops_one_beside_a_wall():
+    from scipy.spatial import cKDTree
+
+    from geograspevo.collision import own_clear
+
+    r = 0.0125
+    x, y, z = np.eye(3)
+    face = _grid(y, z, [0.0, 0.0, 0.0])  # the contact's face, x = 0, the tip coming from +x
+    centre = np.array([[r, 0.0, 0.0]])
+    assert own_clear(centre, x, r, face, cKDTree(face)).all()
+    wall = _grid(x, y, [0.05, 0.0, 0.7 * r])  # a jaw beside the contact, parallel to the stroke
+    wall = wall[wall[:, 0] >= 0.0]
+    both = np.vstack([face, wall])
+    assert not own_clear(centre, x, r, both, cKDTree(both)).any()
+    far = np.vstack([face, wall + [0.0, 0.0, 0.5 * r]])  # the jaw 1.2 radii from the stroke: the tip passes it
+    assert own_clear(centre, x, r, far, cKDTree(far)).all()
+
+
+def test_own_clear_allows_a_tip_onto_a_curved_surface_up_to_the_stated_tilt():
+    """On a ball (radius R) a tip closing along a line tilted t from its contact's normal meets
+    the ball before reaching the contact: first when its centre, at the contact plus u along
+    the stroke, is R + r from the ball's centre, u = -R cos t + sqrt(R^2 cos^2 t + 2 R r + r^2),
+    u - r before the end. Clear when that is at most OWN_EARLY_MAX radii."""
+    from scipy.spatial import cKDTree
+
+    from geograspevo.collision import OWN_EARLY_MAX, own_clear
+
+    r, big = 0.0125, 0.04
+    k = np.arange(20000) + 0.5  # a Fibonacci sphere: points about 1 mm apart
+    phi, theta = np.arccos(1 - 2 * k / k.size), np.pi * (1 + 5**0.5) * k
+    ball = big * np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)]
+    tree = cKDTree(ball)
+    stroke = np.array([1.0, 0.0, 0.0])  # every tip closes along -x, from +x
+    seen = set()
+    for tilt in (0.0, 30.0, 55.0, 65.0, 80.0, 85.0):
+        t = np.radians(tilt)
+        contact = big * np.array([np.cos(t), 0.0, np.sin(t)])  # its normal lies t off the stroke
+        u = -big * np.cos(t) + np.sqrt(big**2 * np.cos(t) ** 2 + 2 * big * r + r**2)
+        early = (u - r) / r
+        assert abs(early - OWN_EARLY_MAX) > 0.1  # well away from the limit: the sampling does not decide
+        ok = bool(own_clear((contact + r * stroke)[None], stroke, r, ball, tree)[0])
+        assert ok == (early <= OWN_EARLY_MAX), (tilt, early)
+        seen.add(ok)
+    assert seen == {True, False}
