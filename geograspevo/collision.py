@@ -145,9 +145,9 @@ def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: n
     d = points[flat] - centres[rows]
     along = d @ outward
     off2 = np.einsum("ij,ij->i", d, d) - along**2
-    met = off2 < radius**2
-    touch = np.where(met, along + np.sqrt(np.maximum(radius**2 - off2, 0.0)), -np.inf)  # the centre's offset when it first touches
-    touch = np.where(touch <= reach, touch, -np.inf)
+    half = np.sqrt(np.maximum(radius**2 - off2, 0.0))  # the sphere holds the point while its centre is within this of it along the line
+    met = (off2 < radius**2) & (along - half <= reach)  # held somewhere on the checked stroke
+    touch = np.where(met, np.minimum(along + half, reach), -np.inf)  # the centre's offset when it first holds it (reach: from the start)
     worst = np.full(len(hits), -np.inf)
     np.maximum.at(worst, rows, touch)
     return worst <= OWN_EARLY_MAX * radius

@@ -369,6 +369,7 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
         handle = None if circle is None else _handle(sample, body, circle)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
             height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), body
+            held = [body]  # the round body's axis: the side faces do not turn it
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True

@@ -441,7 +441,8 @@ def _parts(vertices: np.ndarray, triangles: np.ndarray, min_share: float) -> lis
     """The triangles (index arrays into ``triangles``) of each connected part of a mesh made of
     several closed parts (a procedural drill of two boxes, a mug whose handle is a mesh of its
     own), vertices welded by position (an STL's triangles share none); one part when any part's
-    hull holds less than ``min_share`` of the whole hull's volume (a scan's loose fragments)."""
+    hull holds less than ``min_share`` of the whole hull's volume (a scan's loose fragments) or
+    is flat (a label)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -452,8 +453,11 @@ def _parts(vertices: np.ndarray, triangles: np.ndarray, min_share: float) -> lis
     count, label = connected_components(coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n)), directed=False)
     if count < 2:
         return [np.arange(triangles.shape[0])]
-    tri_label = label[welded[:, 0]]
-    parts = [np.flatnonzero(tri_label == k) for k in range(count)]
+    tri_label = label[welded[:, 0]]  # (isolated welded vertices are components without triangles)
+    order = np.argsort(tri_label, kind="stable")
+    parts = [part for part in np.split(order, np.cumsum(np.bincount(tri_label, minlength=count))[:-1]) if part.size]
+    if len(parts) < 2:
+        return [np.arange(triangles.shape[0])]
     whole = _mass_properties(_convex_hull(vertices, "object"), 1.0)[0]
     for part in parts:
         used = np.unique(triangles[part])
@@ -522,15 +526,14 @@ def _check_array(values: Any, name: str, min_rows: int, integer: bool = False) -
     return arr
 
 
-def _check_mesh(vertices: Any, triangles: Any, name: str) -> np.ndarray:
-    """The (V, 3) vertices the triangles use, validated."""
+def _check_mesh(vertices: Any, triangles: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (V, 3) vertices the triangles use and the (T, 3) triangles renumbered to them, validated."""
     v = _check_array(vertices, f"{name} vertices", 4)
     t = _check_array(triangles, f"{name} triangles", 1, integer=True)
     if t.min() < 0 or t.max() >= v.shape[0]:
         raise InputError(f"triangle indices must be in [0, {v.shape[0] - 1}]", source=f"{name} triangles")
-    used = np.zeros(v.shape[0], dtype=bool)
-    used[t.ravel()] = True
-    return v[used]
+    used, renumbered = np.unique(t, return_inverse=True)
+    return v[used], renumbered.reshape(t.shape)
 
 
 def _check_plane(plane: Any) -> np.ndarray:
@@ -577,10 +580,10 @@ def _setup(vertices_cam, triangles, plane_cam, contacts, tip_size_mm, params, fr
     """Validate the inputs and express them in the table frame."""
     from .pipeline import PATCH_RADIUS_FRACTION
 
-    vertices = _check_mesh(vertices_cam, triangles, "object")
+    vertices, triangles = _check_mesh(vertices_cam, triangles, "object")
     plane = _check_plane(plane_cam)
     tips_cam = _check_array(contacts, "contacts", 2)
-    others_cam = [_check_mesh(v, t, f"other_objects[{k}]") for k, (v, t) in enumerate(other_objects)]
+    others_cam = [_check_mesh(v, t, f"other_objects[{k}]")[0] for k, (v, t) in enumerate(other_objects)]
     radius = 0.5e-3 * _check_positive(tip_size_mm, "tip_size_mm")
     mu = _check_positive(params.friction if params.friction is not None else friction, "friction")
     torsion = params.torsional_friction_m

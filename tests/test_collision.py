@@ -87,12 +87,16 @@ def test_own_clear_passes_a_tip_onto_a_face_and_stops_one_beside_a_wall():
     face = _grid(y, z, [0.0, 0.0, 0.0])  # the contact's face, x = 0, the tip coming from +x
     centre = np.array([[r, 0.0, 0.0]])
     assert own_clear(centre, x, r, face, cKDTree(face)).all()
-    wall = _grid(x, y, [0.05, 0.0, 0.7 * r])  # a jaw beside the contact, parallel to the stroke
-    wall = wall[wall[:, 0] >= 0.0]
+    wall = _grid(x, y, [0.05, 0.0, 0.7 * r])  # a jaw beside the contact, parallel to the stroke, x in [0, 0.1]
     both = np.vstack([face, wall])
     assert not own_clear(centre, x, r, both, cKDTree(both)).any()
     far = np.vstack([face, wall + [0.0, 0.0, 0.5 * r]])  # the jaw 1.2 radii from the stroke: the tip passes it
     assert own_clear(centre, x, r, far, cKDTree(far)).all()
+    for gap in (1.5, 2.5, 2.9):  # a plate across the stroke this many radii beyond the end: the tip passes through it
+        plate = np.vstack([face, _grid(y, z, [r * (1.0 + gap), 0.0, 0.0])])
+        assert not own_clear(centre, x, r, plate, cKDTree(plate)).any(), gap
+    plate = np.vstack([face, _grid(y, z, [r * (1.0 + 3.2), 0.0, 0.0])])  # beyond the checked stroke and a radius
+    assert own_clear(centre, x, r, plate, cKDTree(plate)).all()
 
 
 def test_own_clear_allows_a_tip_onto_a_curved_surface_up_to_the_stated_tilt():

@@ -890,5 +890,6 @@ def test_a_lying_l_shape_is_closed_along_its_arms_not_across_the_diagonal():
             along = _table_to_view(elevation, azimuth) @ barrel
             objects = [o for o in detect(points, "paper-3f", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
             assert len(objects) == 1, (yaw, elevation, azimuth)
+            assert abs(float(np.asarray(objects[0].major_axis) @ (_table_to_view(elevation, azimuth) @ [0.0, 0.0, 1.0]))) < 0.05  # it lies
             turn = np.degrees(np.arccos(min(1.0, abs(float(np.asarray(objects[0].major_axis) @ along)))))
             assert min(turn, 90.0 - turn) < 3.0, (yaw, elevation, azimuth, turn)

@@ -449,6 +449,9 @@ def _seven():
     return np.vstack([va, vb]), np.vstack([ta, tb + len(va)])
 
 
+ANTIPODAL_SEVEN = np.array([[0.02, 0.10, 0.0225], [0.07, 0.10, 0.0225]])  # across the 7's handle, beside its barrel
+
+
 def _inside(hull, point) -> bool:
     return bool(np.all(hull.equations[:, :3] @ point + hull.equations[:, 3] <= 1e-9))
 
@@ -468,9 +471,10 @@ def test_a_mesh_of_closed_parts_is_decomposed_part_by_part():
 def test_parts_weld_shared_corners_and_ignore_loose_fragments():
     from geograspevo.lift import _parts
 
-    v, t = _box()
+    v, t = _seven()
     soup = v[t].reshape(-1, 3)  # an STL's triangles: each with its own three vertices
-    assert len(_parts(soup, np.arange(soup.shape[0]).reshape(-1, 3), 0.05)) == 1
+    assert len(_parts(soup, np.arange(soup.shape[0]).reshape(-1, 3), 0.05)) == 2  # welded: the two boxes again
+    v, t = _box()
     speck_v, speck_t = _box((0.005, 0.005, 0.005), (0.2, 0.0, 0.0025))  # a scan's loose fragment
     both_v = np.vstack([v, speck_v])
     both_t = np.vstack([t, speck_t + len(v)])
@@ -488,3 +492,16 @@ def test_grasp_across_a_curved_object_meets_its_surface_not_its_hull():
     assert pieces.success, pieces
     hull_only = lift_test(v, t, PLANE, contacts, TIP_MM, LiftParams(decompose_pieces=1))
     assert not hull_only.success and hull_only.reason == "start_inside", hull_only
+
+
+def test_unused_vertices_do_not_shift_the_triangles():
+    """A mesh file may carry vertices no triangle uses (before, between and after the used
+    ones): they are dropped and the triangles renumbered, so the object is the same."""
+    v, t = _seven()
+    extra = np.array([[5.0, 5.0, 5.0]])
+    padded = np.vstack([extra, v[:8], extra, v[8:], extra])
+    shift = np.where(t < 8, t + 1, t + 2)
+    a = lift_test(v, t, PLANE, ANTIPODAL_SEVEN, TIP_MM)
+    b = lift_test(padded, shift, PLANE, ANTIPODAL_SEVEN, TIP_MM)
+    assert (a.success, a.reason) == (b.success, b.reason)
+    assert abs(a.mass_kg - b.mass_kg) < 1e-12

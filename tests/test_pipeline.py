@@ -566,3 +566,30 @@ def test_an_upright_bowl_seen_from_above_is_squeezed_across_its_rim(gripper_name
     assert 0.14 <= np.linalg.norm(closing) <= 0.17  # across the 160 mm rim
     closing /= np.linalg.norm(closing)
     assert n[0] @ closing < -0.5 and all(v @ closing > 0.5 for v in n[1:])  # every normal faces out, away from the others
+
+
+def test_a_completed_frame_without_a_grasp_is_tried_on_its_observed_points(monkeypatch):
+    """A frame whose completion misplaced the unseen side (here: its far initial point 6 cm beyond
+    the far face and no outline point on that side, so that no tip has a candidate there) has no
+    grasp; its observed version (no completion) is searched next, before any other frame, and
+    gives the grasp."""
+    from test_cluster import _box, _view
+
+    import geograspevo.pipeline as pipeline_module
+    from geograspevo.features import iter_grasp_frames
+
+    points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), _box(-0.03, 0.03, -0.08, 0.08, 0.0, 0.07)], np.random.default_rng(0), azimuth_deg=30, elevation_deg=60, distance=0.7)
+
+    def misplaced(features, params):
+        frame = next(iter(iter_grasp_frames(features, params)))
+        initial = frame.initial.copy()
+        initial[1] = initial[1] + 0.06 * frame.closing  # the "completed" far point, beyond the far face
+        sides = np.zeros_like(frame.outline_side)  # every outline point on side A
+        yield dataclasses.replace(frame, initial=initial, outline_side=sides, initial_predicted=(False, True))
+
+    monkeypatch.setattr(pipeline_module, "iter_grasp_frames", misplaced)
+    (box,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+    assert box.status == "ok" and box.grasps[0].hypothesis == "primary", box.reason
+    monkeypatch.setattr(pipeline_module, "observed_frame", lambda *a, **k: None)
+    (box,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+    assert box.status == "no_grasp"
