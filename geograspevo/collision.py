@@ -67,14 +67,20 @@ def objects_clear(centres: np.ndarray, radius: float, obstacles: Obstacles, obje
     """(K,) True where a tip sphere at each centre contains no point of another object."""
     if obstacles.tree is None or centres.shape[0] == 0:
         return np.ones(centres.shape[0], dtype=bool)
-    hits = obstacles.tree.query_ball_point(centres, radius * (1 - 1e-9))
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-    if counts.sum() == 0:
+    rows, flat = _ball_hits(obstacles.tree, centres, radius * (1 - 1e-9))
+    if flat.size == 0:
         return np.ones(centres.shape[0], dtype=bool)
-    flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
     foreign = (obstacles.owner[flat] != object_id).astype(np.float64)
-    rows = np.repeat(np.arange(len(hits)), counts)
-    return np.bincount(rows, weights=foreign, minlength=len(hits)) == 0
+    return np.bincount(rows, weights=foreign, minlength=centres.shape[0]) == 0
+
+
+def _ball_hits(tree: cKDTree, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tree's points within ``radius`` of each of the (K, 3) centres, flattened: for each
+    hit the centre's row and the point's index, both (H,) int64."""
+    hits = tree.query_ball_point(centres, radius)
+    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
+    return np.repeat(np.arange(len(hits)), counts), flat
 
 
 def hidden_by_others(points: np.ndarray, obstacles: Obstacles, object_id: int, neighbours: int = 16) -> np.ndarray:
@@ -136,18 +142,15 @@ def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: n
     if centres.shape[0] == 0 or points.shape[0] == 0:
         return np.ones(centres.shape[0], dtype=bool)
     reach = OWN_REACH * radius
-    hits = tree.query_ball_point(centres + 0.5 * reach * outward, 0.5 * reach + radius)
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-    if counts.sum() == 0:
+    rows, flat = _ball_hits(tree, centres + 0.5 * reach * outward, 0.5 * reach + radius)
+    if flat.size == 0:
         return np.ones(centres.shape[0], dtype=bool)
-    flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
-    rows = np.repeat(np.arange(len(hits)), counts)
     d = points[flat] - centres[rows]
     along = d @ outward
     off2 = np.einsum("ij,ij->i", d, d) - along**2
     half = np.sqrt(np.maximum(radius**2 - off2, 0.0))  # the sphere holds the point while its centre is within this of it along the line
     met = (off2 < radius**2) & (along - half <= reach)  # held somewhere on the checked stroke
     touch = np.where(met, np.minimum(along + half, reach), -np.inf)  # the centre's offset when it first holds it (reach: from the start)
-    worst = np.full(len(hits), -np.inf)
+    worst = np.full(centres.shape[0], -np.inf)
     np.maximum.at(worst, rows, touch)
     return worst <= OWN_EARLY_MAX * radius

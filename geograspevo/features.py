@@ -230,6 +230,13 @@ def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(normal, e1)
 
 
+def _circular_votes(angle: np.ndarray, period: int, half: int) -> np.ndarray:
+    """(period,) votes of angles in [0, period) degrees in 1-degree bins, each bin's the sum
+    over the ``2 half + 1`` bins centred on it, wrapping round the period."""
+    votes = np.bincount(np.minimum(angle.astype(np.int64), period - 1), minlength=period)
+    return np.convolve(np.r_[votes[-half:], votes, votes[:half]], np.ones(2 * half + 1), "valid")
+
+
 def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     """The axis (3,) of a round body lying on the table (a can, a bottle, a mug's body with its
     handle), voted for by pairs of its (M, 3) normals, or None when no direction stands out.
@@ -268,9 +275,7 @@ def _round_body_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     if np.count_nonzero(keep) < 10:
         return None
     angle = np.degrees(np.arctan2(cy[keep], cx[keep])) % 180.0
-    votes = np.bincount(np.minimum(angle.astype(np.int64), 179), minlength=180)
-    w = ROUND_BODY_WINDOW_DEG
-    window = np.convolve(np.r_[votes[-w:], votes, votes[:w]], np.ones(2 * w + 1), "valid")
+    window = _circular_votes(angle, 180, ROUND_BODY_WINDOW_DEG)
     k = int(np.argmax(window))
     apart = np.abs((np.arange(180) - k + 90) % 180 - 90) >= ROUND_BODY_APART_DEG
     if window[k] < ROUND_BODY_MIN_SHARE * angle.size or window[apart].max() > ROUND_BODY_RIVAL * window[k]:
@@ -296,9 +301,8 @@ def _face_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
         return None
     e1, e2 = _plane_basis(up)
     angle = np.degrees(np.arctan2(level @ e2, level @ e1)) % 90.0
-    votes = np.bincount(np.minimum(angle.astype(np.int64), 89), minlength=90)
     w = FACE_WINDOW_DEG
-    window = np.convolve(np.r_[votes[-w:], votes, votes[:w]], np.ones(2 * w + 1), "valid")
+    window = _circular_votes(angle, 90, w)
     k = int(np.argmax(window))
     if window[k] < FACE_MIN_SHARE * angle.size:
         return None
@@ -369,7 +373,7 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
         handle = None if circle is None else _handle(sample, body, circle)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
             height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), body
-            held = [body]  # the round body's axis: the side faces do not turn it
+            held = [body]  # the side faces may turn the round body's axis only when neither of their directions lies near it
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True

@@ -481,8 +481,7 @@ def _object_shape(vertices: np.ndarray, triangles: np.ndarray, params: "LiftPara
     volume = lambda h: _mass_properties(h, 1.0)[0]  # noqa: E731
     pieces = []
     for part in _parts(vertices, triangles, PART_MIN_SHARE):
-        used, local = np.unique(triangles[part], return_inverse=True)
-        v, t = vertices[used], local.reshape(-1, 3)
+        v, t = _compact(vertices, triangles[part])
         part_hull = _convex_hull(v, "object part")
         slabs = _slab_pieces(v, t, params.decompose_pieces, "object")
         if slabs and sum(volume(h) for h in slabs) < params.decompose_max_fill * volume(part_hull):
@@ -532,8 +531,13 @@ def _check_mesh(vertices: Any, triangles: Any, name: str) -> tuple[np.ndarray, n
     t = _check_array(triangles, f"{name} triangles", 1, integer=True)
     if t.min() < 0 or t.max() >= v.shape[0]:
         raise InputError(f"triangle indices must be in [0, {v.shape[0] - 1}]", source=f"{name} triangles")
-    used, renumbered = np.unique(t, return_inverse=True)
-    return v[used], renumbered.reshape(t.shape)
+    return _compact(v, t)
+
+
+def _compact(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices the (T, 3) triangles use and the triangles renumbered to them."""
+    used, renumbered = np.unique(triangles, return_inverse=True)
+    return vertices[used], renumbered.reshape(triangles.shape)
 
 
 def _check_plane(plane: Any) -> np.ndarray:

@@ -388,9 +388,9 @@ def grasp_object(
     view = intrinsics if cut else None
     skipped_cut = False
     retry: list = []  # a completed frame without a grasp is tried once more on its observed points alone
-    observed_ids: set[int] = set()  # frames already without the completion
     while True:
         with timer("features"):
+            bare = bool(retry)  # the frame is already without the completion
             frame = retry.pop() if retry else next(frames, None)
         if frame is None:
             break
@@ -407,8 +407,7 @@ def grasp_object(
                     # ...unless the section is round and wider than the opening: its observed part is a chord
                     round_width = section_diameter(features, frame)
                     if round_width is None or round_width <= gripper.max_opening_m:
-                        frame = seen
-                        observed_ids.add(id(seen))
+                        frame, bare = seen, True
         if frame.width > gripper.max_opening_m:
             reasons.append(
                 f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m"
@@ -460,13 +459,12 @@ def grasp_object(
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
             break
-        if id(frame) not in observed_ids:
+        if not bare:
             with timer("features"):  # the completion may have misplaced the unseen side (a mirror plane off the true one)
                 seen = observed_frame(features, frame, params.object)
                 if seen is not None and section_diameter(features, frame) is not None:
                     seen = None  # a round section's observed part is a chord
             if seen is not None:
-                observed_ids.add(id(seen))
                 retry.append(seen)
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
