@@ -164,7 +164,61 @@ def c_clamp() -> tuple[np.ndarray, np.ndarray]:
     return _merged(box(0.025, 0.02, 0.13), _moved(box(0.085, 0.02, 0.025), (0.03, 0.0, 0.0)), _moved(box(0.085, 0.02, 0.025), (0.03, 0.0, 0.105)))
 
 
+def _turned(part: tuple[np.ndarray, np.ndarray], degrees: float) -> tuple[np.ndarray, np.ndarray]:
+    """A part turned by ``degrees`` about the z axis."""
+    v, t = part
+    c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    return v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]), t
+
+
+def _loft(sections: list[tuple[float, float, float]], exponent: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """A closed solid of superellipse sections ``|x/a|^p + |y/b|^p = 1`` (p = ``exponent``: 2 an
+    ellipse, 4 a rounded rectangle), given bottom to top as ``(a, b, z)``; the first and last
+    are ``(0, 0, z)``, the poles (a bottle with rounded-rectangle shoulders)."""
+    v, t = revolve([(a, z) for a, _, z in sections])
+    ratio = np.concatenate([[b / a] * 64 if a > 0 else [1.0] for a, b, _ in sections])
+    theta = np.arctan2(v[:, 1], v[:, 0])
+    r = np.hypot(v[:, 0], v[:, 1])
+    c, s = np.cos(theta), np.sin(theta)
+    shape = np.c_[np.sign(c) * np.abs(c) ** (2.0 / exponent), np.sign(s) * np.abs(s) ** (2.0 / exponent)]
+    return np.c_[r[:, None] * shape * np.c_[np.ones_like(ratio), ratio], v[:, 2]], t
+
+
+def pitcher_base() -> tuple[np.ndarray, np.ndarray]:
+    """A YCB-like pitcher base (019): an open jug 120 mm across and 240 mm high, 4 mm walls, with
+    a 150 mm handle bar 30 mm out from its wall on two arms."""
+    body = revolve(_PITCHER)
+    grip = _moved(box(0.016, 0.024, 0.15), (0.098, 0.0, 0.055))
+    arms = [_moved(box(0.045, 0.024, 0.016), (0.075, 0.0, z)) for z in (0.055, 0.189)]
+    return _merged(body, grip, *arms)
+
+
+def bleach_cleanser() -> tuple[np.ndarray, np.ndarray]:
+    """A YCB-like bleach cleanser bottle (021): a rounded-rectangle body 100 x 65 mm and 180 mm
+    high, shoulders narrowing to a 30 mm neck, and a cap, 250 mm in all."""
+    return _loft([(0.0, 0.0, 0.0), (0.05, 0.0325, 0.0), (0.05, 0.0325, 0.18), (0.035, 0.025, 0.21), (0.016, 0.016, 0.225), (0.016, 0.016, 0.25), (0.0, 0.0, 0.25)])
+
+
+def spring_clamp() -> tuple[np.ndarray, np.ndarray]:
+    """A YCB-like spring clamp (051): two 160 x 16 x 30 mm arms crossing at 20 degrees on a
+    24 mm pivot, 60 mm from the jaws."""
+    arms = [_moved(_turned(_moved(box(0.16, 0.016, 0.03), (0.02, 0.0, 0.0)), a), (0.0, 0.0, 0.0005 * i)) for i, a in enumerate((-10.0, 10.0))]
+    return _moved(_merged(*arms, _moved(cylinder(0.012, 0.036), (0.0, 0.0, -0.003))), (0.0, 0.0, 0.003))
+
+
+def screwdriver() -> tuple[np.ndarray, np.ndarray]:
+    """A 110 mm handle 30 mm across on a 100 mm shaft 7 mm across (lying, the handle holds it up)."""
+    return _merged(_moved(cylinder(0.015, 0.11), (-0.11, 0.0, 0.015), lay=True), _moved(cylinder(0.0035, 0.1), (0.0, 0.0, 0.015), lay=True))
+
+
+def padlock() -> tuple[np.ndarray, np.ndarray]:
+    """A 50 x 25 x 40 mm body with a U shackle of 7 mm bars 32 mm above it."""
+    return _merged(box(0.05, 0.025, 0.04), *[_moved(box(0.007, 0.007, 0.034), (x, 0.0, 0.038)) for x in (-0.016, 0.016)], _moved(box(0.039, 0.007, 0.007), (0.0, 0.0, 0.072)))
+
+
 _PEAR = [(0.0, 0.0), (0.02, 0.002), (0.033, 0.02), (0.034, 0.035), (0.028, 0.055), (0.02, 0.075), (0.017, 0.09), (0.01, 0.1), (0.0, 0.102)]
+_PITCHER = [(0.0, 0.0), (0.055, 0.0), (0.06, 0.06), (0.058, 0.19), (0.05, 0.235), (0.052, 0.24), (0.048, 0.24), (0.046, 0.235), (0.054, 0.19), (0.056, 0.06), (0.051, 0.004), (0.0, 0.004)]
+_STACKING_CUP = [(0.0, 0.0), (0.03, 0.0), (0.045, 0.06), (0.042, 0.06), (0.027, 0.003), (0.0, 0.003)]
 _JAR = [(0.0, 0.0), (0.034, 0.0), (0.04, 0.008), (0.04, 0.075), (0.03, 0.085), (0.03, 0.095), (0.0, 0.095)]
 
 
@@ -203,6 +257,13 @@ EXTRA_SHAPES = {
     "cross": lambda: _merged(box(0.16, 0.035, 0.035), _moved(box(0.035, 0.16, 0.035), (0.0, 0.0, 0.0005))),
     "t_bar": lambda: _merged(box(0.2, 0.03, 0.03), _moved(box(0.03, 0.12, 0.03), (0.085, 0.0, 0.0005))),
     "jar": lambda: revolve(_JAR),
+    # a third set (seed 9), written after session 14: YCB-Video objects the others lack, and more
+    "pitcher_base": pitcher_base,
+    "bleach_cleanser": bleach_cleanser,
+    "spring_clamp": spring_clamp,
+    "screwdriver": screwdriver,
+    "stacking_cup": lambda: revolve(_STACKING_CUP),
+    "padlock": padlock,
 }
 
 

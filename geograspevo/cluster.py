@@ -10,7 +10,16 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from .geometry import fit_circle, member_covariances, smallest_eigenvectors, voxel_groups, voxel_means
+from .geometry import (
+    _moment_covariances,
+    _moments,
+    _stable_argsort,
+    fit_circle,
+    smallest_eigenvectors,
+    take_rows,
+    voxel_groups,
+    voxel_means,
+)
 from .params import ClusterParams
 from .plane import project_2d, signed_distance
 
@@ -67,7 +76,7 @@ def euclidean_clusters(
     if params.split and len(pairs):
         voxel_label = convex_segments(centres, pairs, params, tree)
         # Small pieces only merge with their neighbours: the pairs between pieces are all they need.
-        between = pairs[voxel_label[pairs[:, 0]] != voxel_label[pairs[:, 1]]]
+        between = take_rows(pairs, voxel_label[pairs[:, 0]] != voxel_label[pairs[:, 1]])
         voxel_label = _absorb_small(voxel_label, counts, between, params.min_points)
     else:
         voxel_label = _components(centres.shape[0], pairs)
@@ -117,10 +126,13 @@ def convex_segments(
     adjacency = params.adjacency_voxels * params.voxel
     tree = tree if tree is not None else cKDTree(centres, balanced_tree=False, compact_nodes=False)
     near = tree.query_pairs(min(max(params.normal_radius, adjacency), params.tolerance), output_type="ndarray")
-    offset = centres[near[:, 0]] - centres[near[:, 1]]
+    offset = take_rows(centres, near[:, 0]) - take_rows(centres, near[:, 1])
     dist = np.sqrt(np.einsum("ij,ij->i", offset, offset))
     in_radius = dist <= params.normal_radius
-    normals, variation = _pair_normals(centres, near[in_radius, 0], near[in_radius, 1])
+    if in_radius.all():  # the usual case (normal_radius is the search radius): no copies
+        normals, variation = _pair_normals(centres, near[:, 0], near[:, 1])
+    else:
+        normals, variation = _pair_normals(centres, near[in_radius, 0], near[in_radius, 1])
     label = _regions(centres, pairs, near, offset, dist, normals, variation, params)
     return _join_convex(centres, pairs, label, normals, params)
 
@@ -144,18 +156,21 @@ def _regions(
     ni, nj = near[:, 0], near[:, 1]
     flat = variation < params.region_curvature_max
     short = np.flatnonzero((dist <= adjacency) & flat[ni] & flat[nj])
-    parallel, tangent = _agree(normals[ni[short]], normals[nj[short]], offset[short], dist[short], params.region_angle_deg, params.tangent_angle_deg)
-    region = _components(n, near[short[parallel & tangent]])
+    parallel, tangent = _agree(
+        take_rows(normals, ni[short]), take_rows(normals, nj[short]), take_rows(offset, short), dist[short],
+        params.region_angle_deg, params.tangent_angle_deg,
+    )
+    region = _components(n, take_rows(near, short[parallel & tangent]))
     label = np.where(flat & (np.bincount(region, minlength=n)[region] >= params.region_min_voxels), region, -1)
     if (label >= 0).any():
         # Every other centre joins the region nearest along the surface; only pairs with an
         # unlabelled end can lie on such a path.
         short_pairs = dist <= adjacency
-        for edges, length in ((near[short_pairs], dist[short_pairs]), (pairs, None)):
+        for edges, length in ((take_rows(near, short_pairs), dist[short_pairs]), (pairs, None)):
             open_ = (label[edges[:, 0]] < 0) | (label[edges[:, 1]] < 0)
             if not open_.any():
                 break
-            edges = edges[open_]
+            edges = take_rows(edges, open_)
             length = length[open_] if length is not None else _lengths(centres, edges)
             graph = csr_matrix((length, (edges[:, 0], edges[:, 1])), shape=(n, n))
             _, _, source = dijkstra(graph, directed=False, indices=np.flatnonzero(label >= 0), min_only=True, return_predecessors=True)
@@ -164,9 +179,20 @@ def _regions(
     lone = label < 0
     if lone.any():  # no region in reach: the Euclidean components of what is left
         both = lone[pairs[:, 0]] & lone[pairs[:, 1]]
-        label[lone] = n + _components(n, pairs[both])[lone]
-    _, label = np.unique(label, return_inverse=True)
-    return label
+        label[lone] = n + _components(n, take_rows(pairs, both))[lone]
+    return _dense_ranks(label)
+
+
+def _dense_ranks(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values, return_inverse=True)[1]`` for (N,) integers spanning a range of
+    order N (labels): each value's rank among the distinct values, by a presence table and a
+    cumulative sum instead of a sort."""
+    if values.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    shifted = values - values.min()
+    present = np.zeros(int(shifted.max()) + 1, dtype=bool)
+    present[shifted] = True
+    return (np.cumsum(present, dtype=np.intp) - 1)[shifted]
 
 
 def _boundary_votes(centres: np.ndarray, pairs: np.ndarray, label: np.ndarray, normals: np.ndarray, params: ClusterParams):
@@ -175,9 +201,11 @@ def _boundary_votes(centres: np.ndarray, pairs: np.ndarray, label: np.ndarray, n
     i, j = pairs[:, 0], pairs[:, 1]
     cross = np.flatnonzero(label[i] != label[j])
     a, b = i[cross], j[cross]
-    d = centres[a] - centres[b]
-    parallel, tangent = _agree(normals[a], normals[b], d, np.linalg.norm(d, axis=1), params.boundary_angle_deg, params.tangent_angle_deg)
-    convex = np.einsum("ij,ij->i", normals[a] - normals[b], d) > 0
+    d = take_rows(centres, a) - take_rows(centres, b)
+    na, nb = take_rows(normals, a), take_rows(normals, b)
+    length = np.linalg.norm(d, axis=1)
+    parallel, tangent = _agree(na, nb, d, length, params.boundary_angle_deg, params.tangent_angle_deg)
+    convex = np.einsum("ij,ij->i", na - nb, d) > 0
     ok = (parallel & tangent) | (convex & ~parallel)  # parallel but not tangent: a step
     la, lb = label[a], label[b]
     n_labels = int(label.max()) + 1 if label.size else 0
@@ -193,7 +221,7 @@ def _join_convex(centres: np.ndarray, pairs: np.ndarray, label: np.ndarray, norm
 
 
 def _lengths(centres: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1)
+    return np.linalg.norm(take_rows(centres, pairs[:, 0]) - take_rows(centres, pairs[:, 1]), axis=1)
 
 
 def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -206,9 +234,16 @@ def _pair_normals(centres: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np
     largest) gets variation 1: no surface.
     """
     n = centres.shape[0]
-    rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
+    # 32-bit indices, which scipy would convert them to anyway (half the time of np.r_ and that
+    # conversion); the entries and their order, hence the sums, are the same.
+    index = np.int32 if 2 * len(i) + n < 2**31 else np.int64  # the indices are below n <= that
+    diag = np.arange(n, dtype=index)
+    rows = np.concatenate([i, j, diag], dtype=index, casting="unsafe")
+    cols = np.concatenate([j, i, diag], dtype=index, casting="unsafe")
     member = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))  # a COO product needs no sort
-    cov, count = member_covariances(member, centres - centres.mean(axis=0))
+    # member_covariances without its column of ones: the counts are the entries per row, exactly.
+    count = np.bincount(rows, minlength=n)
+    cov = _moment_covariances(member @ _moments(centres - centres.mean(axis=0)), count)
     w, normals = smallest_eigenvectors(cov)
     normals[np.einsum("ij,ij->i", normals, centres) > 0] *= -1.0
     total = w.sum(axis=1)
@@ -263,7 +298,7 @@ def _object_sized(
     whole table."""
     n_labels = starts.size - 1
     present = np.diff(starts) > 0
-    sorted_centres = centres[order]
+    sorted_centres = take_rows(centres, order)
     low = np.full((n_labels, 3), np.inf)
     high = np.full((n_labels, 3), -np.inf)
     low[present] = np.minimum.reduceat(sorted_centres, starts[:-1][present], axis=0)
@@ -354,7 +389,7 @@ def _absorb_slivers(
 def _groups(label: np.ndarray, n_labels: int) -> tuple[np.ndarray, np.ndarray]:
     """The centres grouped by label: ``order`` (V,) sorts them by label, and the members of
     label ``k`` are ``order[starts[k] : starts[k + 1]]`` (``starts`` has ``n_labels + 1`` entries)."""
-    order = np.argsort(label, kind="stable")
+    order = _stable_argsort(label)  # np.argsort(label, kind="stable") by radix passes: the same order
     return order, np.r_[0, np.cumsum(np.bincount(label, minlength=n_labels))]
 
 
@@ -373,7 +408,7 @@ def _clusters(points: np.ndarray, label: np.ndarray, params: ClusterParams) -> t
     first = np.full(sizes.size, points.shape[0], dtype=np.int64)
     np.minimum.at(first, label, np.arange(points.shape[0]))
     order = np.lexsort((first, -sizes))
-    members = np.argsort(label, kind="stable")
+    members = _stable_argsort(label)  # np.argsort(label, kind="stable") by radix passes: the same order
     starts = np.r_[0, np.cumsum(sizes)]
     clusters, n_small = [], 0
     for lab in order:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import SightLines, voxel_representatives
+from .geometry import SightLines, take_rows, voxel_representatives
 from .plane import signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "hidden_by_others", "outside_view"]
@@ -78,7 +78,7 @@ def _ball_hits(tree: cKDTree, centres: np.ndarray, radius: float) -> tuple[np.nd
     """The tree's points within ``radius`` of each of the (K, 3) centres, flattened: for each
     hit the centre's row and the point's index, both (H,) int64."""
     hits = tree.query_ball_point(centres, radius)
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))  # map: no generator frame per list
     flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
     return np.repeat(np.arange(len(hits)), counts), flat
 
@@ -127,13 +127,15 @@ def own_points(cloud: np.ndarray, radius: float, cache: dict) -> tuple[np.ndarra
     key = ("own", radius)
     if key not in cache:
         rep, _ = voxel_representatives(cloud, OWN_SPACING * radius)
-        cache[key] = (cloud[rep], cKDTree(cloud[rep]))
+        own = take_rows(cloud, rep)  # one copy, for the points and their tree
+        cache[key] = (own, cKDTree(own))
     return cache[key]
 
 
-def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: np.ndarray, tree: cKDTree) -> np.ndarray:
+def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: np.ndarray, tree: cKDTree, reach_radii: float = OWN_REACH) -> np.ndarray:
     """(K,) whether a tip sphere of ``radius`` closing onto its contact, its centre moving from
-    ``centres + OWN_REACH radius outward`` to each of the (K, 3) ``centres``, meets none of the
+    ``centres + reach_radii radius outward`` (``OWN_REACH`` by default) to each of the (K, 3)
+    ``centres`` (``outward`` (3,) or (K, 3) unit vectors), meets none of the
     object's own (P, 3) ``points`` (``tree`` over them) more than ``OWN_EARLY_MAX`` radii before
     it gets there: a wall beside the contact (a clamp's jaw) would stop it early. A tip closing
     along its contact's normal meets the surface at its contact; onto a flat face tilted by t it
@@ -141,12 +143,13 @@ def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: n
     later than that."""
     if centres.shape[0] == 0 or points.shape[0] == 0:
         return np.ones(centres.shape[0], dtype=bool)
-    reach = OWN_REACH * radius
+    reach = reach_radii * radius
+    outward = np.broadcast_to(np.asarray(outward, dtype=np.float64), centres.shape)
     rows, flat = _ball_hits(tree, centres + 0.5 * reach * outward, 0.5 * reach + radius)
     if flat.size == 0:
         return np.ones(centres.shape[0], dtype=bool)
-    d = points[flat] - centres[rows]
-    along = d @ outward
+    d = take_rows(points, flat) - take_rows(centres, rows)
+    along = np.einsum("ij,ij->i", d, take_rows(outward, rows))
     off2 = np.einsum("ij,ij->i", d, d) - along**2
     half = np.sqrt(np.maximum(radius**2 - off2, 0.0))  # the sphere holds the point while its centre is within this of it along the line
     met = (off2 < radius**2) & (along - half <= reach)  # held somewhere on the checked stroke

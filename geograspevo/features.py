@@ -60,6 +60,10 @@ FACE_WINDOW_DEG = 4  # ...vote for their direction modulo 90 degrees; a face dir
 FACE_MIN_SHARE = 0.5  # ...holding at least this share of them...
 FACE_MIN_NORMALS = 30  # ...of at least this many
 FACE_NEW_DEG = 10.0  # the nearer face direction replaces the PCA axis when that lies further than this from both
+HAND_BIN_M = 0.002  # a moved grasping plane (hand_position): the object's section measured in slabs this thick along the axis...
+HAND_MIN_MOVE_M = 0.01  # ...and the plane moves only this far or further...
+HAND_NEAR_BEST = 0.9  # ...to the middle of the nearest run of positions whose weakest finger meets this share of the best such section...
+HAND_CAP_PERCENTILE = 75.0  # ...a section counting no more than this percentile of the object's sections
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +145,8 @@ class GraspFrame:
     outline_equator: np.ndarray = None  # (L,) NaN, else the distance from the axis of a point on a round section's widest line
     equator: tuple[np.ndarray, float] | None = None  # a lying round object's axis point (3,) and radius (m)
     initial_predicted: tuple[bool, bool] = (False, False)  # initial point A/B is a completed (mirrored) point
+    middle: float = float("nan")  # the grasping plane's position along ``axis`` from the centroid (m)
+    beside_handle: bool = False  # the plane was moved clear of a handle (_clear_of_handles)
 
 
 def _extent(points: np.ndarray, centroid: np.ndarray) -> float:
@@ -1053,7 +1059,9 @@ def _clear_of_handles(
     return middle if free.size == 0 else float(free[np.argmin(np.abs(free - middle))])
 
 
-def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams) -> GraspFrame | None:
+def _frame(
+    features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name: str, params: ObjectParams, middle: float | None = None
+) -> GraspFrame | None:
     slice_width, outline_depth = params.slice_width, params.outline_depth_m
     closing = unit(closing - (closing @ axis) * axis)
     if np.linalg.norm(closing) < 0.5:
@@ -1067,10 +1075,14 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
     # Grasping plane: points within slice_width of the plane with normal = axis through the
     # centroid moved to the middle of the object's extent along the axis (a single view's
     # centroid is pulled towards the visible top).
+    # ``middle`` given: the plane's position along the axis from the centroid (hand_position).
     along_raw = (features.cloud - features.centroid) @ axis
-    middle = 0.5 * (along_raw.min() + along_raw.max())
-    if not features.upright and abs(float(axis @ features.major_axis)) > 0.999:
-        middle = _clear_of_handles(features, axis, closing, along_raw, middle, slice_width)
+    beside_handle = False
+    if middle is None:
+        middle = 0.5 * (along_raw.min() + along_raw.max())
+        if not features.upright and abs(float(axis @ features.major_axis)) > 0.999:
+            cleared = _clear_of_handles(features, axis, closing, along_raw, middle, slice_width)
+            middle, beside_handle = cleared, cleared != middle
     along = along_raw - middle
     mask = np.abs(along) <= slice_width
     if mask.sum() < 2:
@@ -1158,6 +1170,8 @@ def _frame(features: ObjectFeatures, axis: np.ndarray, closing: np.ndarray, name
         outline_equator=outline_equator,
         equator=equator,
         initial_predicted=(predicted[0], predicted[1]),
+        middle=float(middle),
+        beside_handle=beside_handle,
     )
 
 
@@ -1233,6 +1247,87 @@ def observed_frame(features: ObjectFeatures, frame: GraspFrame, params: ObjectPa
     if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any() and not (_drops(frame) > 0).any() and not _on_equator(frame).any():
         return None
     return _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False))
+
+
+def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tuple[float, float]], max_width: float) -> float | None:
+    """Where along ``frame.axis`` (from the centroid) a grasping plane gives every finger some of
+    the object to hold, for a frame whose plane gave none; None when no position does better.
+
+    ``windows`` are the thumb's and each finger's ``(lo, hi)`` offsets from the plane along the
+    spread axis (the gripper's apertures), for the thumb on side A; on side B the spread axis is
+    reversed, so the mirrored windows count too. The object's section is measured in slabs
+    ``HAND_BIN_M`` thick along the axis, as the extent of its observed points along ``closing``
+    (none where the slab is wider than ``max_width``, the gripper's opening), and counts no more
+    than the ``HAND_CAP_PERCENTILE`` of the sections (a handle beside a mug's body does not draw
+    the plane onto it). A position's worth is that of its weakest window, a window's the widest
+    section in it. Unless the old position is worth ``HAND_NEAR_BEST`` of the best already (then
+    the frame failed for another reason), the plane moves to the middle of the run of positions
+    worth that much that lies nearest the old one (so that the hand is as far from where the
+    object narrows as it can be), if that lies ``HAND_MIN_MOVE_M`` or more away. A plane moved
+    clear of a handle (:func:`_clear_of_handles`, ``frame.beside_handle``) stays where it is:
+    the handle is what it keeps away from.
+
+    The middle of a lying object's extent can fall where it narrows: a screwdriver's plane
+    between its 30 mm handle and its 7 mm shaft leaves the fingers spread towards the shaft
+    nothing within reach, while the handle alone holds a whole 85 mm hand.
+    """
+    along = (features.cloud - features.centroid) @ frame.axis
+    across = (features.cloud - features.centroid) @ frame.closing
+    lo_edge = float(along.min())
+    bins = np.floor((along - lo_edge) / HAND_BIN_M).astype(np.int64)
+    n = int(bins.max()) + 1
+    top = np.full(n, -np.inf)
+    low = np.full(n, np.inf)
+    np.maximum.at(top, bins, across)
+    np.minimum.at(low, bins, across)
+    section = np.where(np.isfinite(top), top - low, 0.0)
+    section[section > max_width] = 0.0
+    if np.any(section > 0):  # a protrusion (a mug's handle) counts no more than the object's common width
+        section = np.minimum(section, np.percentile(section[section > 0], HAND_CAP_PERCENTILE))
+    centres = lo_edge + (np.arange(n) + 0.5) * HAND_BIN_M
+    if frame.beside_handle:
+        return None  # its plane keeps clear of a handle: the hand's place is where it is
+    old = frame.middle
+
+    def worth(x: np.ndarray) -> np.ndarray:  # (X,) positions -> their weakest window's widest section, either side
+        sides = []
+        for sign in (1.0, -1.0):
+            weakest = np.full(x.size, np.inf)
+            for lo, hi in windows:
+                a, b = sorted((sign * lo, sign * hi))
+                first = np.clip(np.floor((x + a - lo_edge) / HAND_BIN_M).astype(np.int64), 0, n)
+                last = np.clip(np.floor((x + b - lo_edge) / HAND_BIN_M).astype(np.int64) + 1, 0, n)
+                # widest section in [first, last) per position: a sparse table would do it in
+                # O(1), but windows span a few bins, so a running maximum over their width will
+                span = int(np.max(last - first)) if x.size else 0
+                best = np.zeros(x.size)
+                for k in range(max(span, 0)):
+                    idx = first + k
+                    ok = idx < last
+                    best = np.where(ok, np.maximum(best, section[np.minimum(idx, n - 1)]), best)
+                weakest = np.minimum(weakest, best)
+            sides.append(weakest)
+        return np.maximum(*sides)
+
+    values = worth(centres)
+    best = float(values.max()) if values.size else 0.0
+    if best <= 0.0 or float(worth(np.array([old]))[0]) >= HAND_NEAR_BEST * best:
+        return None  # nowhere to hold, or the hand already holds it here (the frame failed for another reason)
+    # the middle of the run of good positions nearest the old one: as far from where it narrows as it can be
+    good = np.flatnonzero(values >= HAND_NEAR_BEST * best)
+    breaks = np.flatnonzero(np.diff(good) > 1)
+    starts, ends = good[np.r_[0, breaks + 1]], good[np.r_[breaks, good.size - 1]]
+    gap = np.maximum(0.0, np.maximum(centres[starts] - old, old - centres[ends]))
+    run = int(np.argmin(gap))
+    x = float(0.5 * (centres[starts[run]] + centres[ends[run]]))
+    if abs(x - old) < HAND_MIN_MOVE_M:
+        return None
+    return x
+
+
+def shifted_frame(features: ObjectFeatures, frame: GraspFrame, middle: float, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
+    """``frame`` rebuilt with its grasping plane ``middle`` along its axis from the centroid (:func:`hand_position`)."""
+    return _frame(features, frame.axis, frame.closing, frame.name, params, middle=middle)
 
 
 def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()):

@@ -3,15 +3,31 @@
 from __future__ import annotations
 
 import itertools
+import threading
 
 import numpy as np
-from scipy.sparse import csr_matrix
+from scipy.sparse import coo_matrix
 from scipy.spatial import cKDTree
 
 __all__ = ["voxel_groups", "voxel_representatives", "local_covariances", "ball_covariances", "member_covariances", "smallest_eigenvectors", "fit_circle", "unit", "orthonormal_axes", "SightLines"]
 
 
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # the six entries of a symmetric 3x3
+
+
+def take_rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``a[index]`` for an (N, ...) array and a 1-D integer or boolean ``index``: the same copy.
+
+    ``np.take`` / ``np.compress`` along axis 0, which numpy 2 runs 3 to 4 times faster than
+    fancy or boolean indexing of the rows of a 2-D array (1.4 against 4.4 ms for 226,635 rows of
+    3 floats); the values are only copied, so the result is bitwise the same.
+    """
+    index = np.asarray(index)
+    if index.dtype == bool:
+        if index.shape != a.shape[:1]:  # np.compress would silently truncate a short mask
+            raise IndexError(f"boolean index of shape {index.shape} for {a.shape[0]} rows")
+        return np.compress(index, a, axis=0)
+    return np.take(a, index, axis=0)
 
 
 def unit(v: np.ndarray) -> np.ndarray:
@@ -22,11 +38,26 @@ def unit(v: np.ndarray) -> np.ndarray:
 
 
 def _voxel_keys(points: np.ndarray, leaf: float) -> np.ndarray:
-    """(N,) int64 key of each point's voxel; keys increase in lexicographic order of the cells."""
-    cells = np.floor(points / leaf).astype(np.int64)
-    cells -= cells.min(axis=0)
-    dims = cells.max(axis=0) + 1
-    return (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+    """(N,) int64 key of each point's voxel; keys increase in lexicographic order of the cells.
+
+    Written column by column, in place: numpy reduces the strided columns of an (N, 3) integer
+    array (``cells.min(axis=0)``) several times slower than contiguous 1-D ones. The same integer
+    keys (6 against 19 ms for 226,635 points).
+    """
+    cells = points / leaf
+    np.floor(cells, out=cells)
+    cells = cells.astype(np.int64)
+    c0, c1, c2 = (np.ascontiguousarray(cells[:, k]) for k in range(3))
+    low0, low1, low2 = c0.min(), c1.min(), c2.min()
+    dim1, dim2 = int(c1.max()) - int(low1) + 1, int(c2.max()) - int(low2) + 1
+    c0 -= low0
+    c0 *= dim1
+    c1 -= low1
+    c0 += c1
+    c0 *= dim2
+    c2 -= low2
+    c0 += c2
+    return c0
 
 
 def _stable_argsort(keys: np.ndarray) -> np.ndarray:
@@ -99,12 +130,12 @@ def voxel_representatives(points: np.ndarray, leaf: float) -> tuple[np.ndarray, 
     """
     order, starts, inverse, counts = _voxel_sort(points, leaf)
     means = voxel_means(points, inverse, counts)
-    d2 = ((points - means[inverse]) ** 2).sum(axis=1)
+    d2 = ((points - take_rows(means, inverse)) ** 2).sum(axis=1)
     # Within a voxel ``order`` is by index: the first point at the voxel's smallest distance wins.
     d2_sorted = d2[order]
     nearest = d2_sorted == np.minimum.reduceat(d2_sorted, starts)[inverse[order]]
     hits = np.flatnonzero(nearest)
-    first = hits[np.r_[True, inverse[order[hits[1:]]] != inverse[order[hits[:-1]]]]]
+    first = hits[np.concatenate(([True], inverse[order[hits[1:]]] != inverse[order[hits[:-1]]]))]
     return order[first], inverse
 
 
@@ -139,15 +170,48 @@ def local_covariances(
     return cov, count
 
 
+_TREES: list = []  # (private copy of the points, its cKDTree), the most recently used last
+_TREES_KEPT = 4
+_TREES_LOCK = threading.Lock()
+
+
+def _points_tree(points: np.ndarray) -> cKDTree:
+    """The default ``cKDTree`` of (P, 3) float64 ``points``, reused while the same points come again.
+
+    The features estimate normals over one support cloud for several sets of centres (33 calls
+    on 12 clouds in UOC frame 000000), and building the tree is a sixth of the search. A tree is
+    reused only for points bitwise equal to those it was built on (a private copy, so a caller
+    changing its array later cannot corrupt it): the same tree, the same pairs in the same order.
+    """
+    bits = points.view(np.int64)
+    with _TREES_LOCK:
+        for k, (kept, tree) in enumerate(_TREES):
+            if kept.shape == points.shape and np.array_equal(kept.view(np.int64), bits):
+                _TREES.append(_TREES.pop(k))
+                return tree
+    kept = points.copy()
+    tree = cKDTree(kept)
+    with _TREES_LOCK:
+        _TREES.append((kept, tree))
+        del _TREES[:-_TREES_KEPT]
+    return tree
+
+
 def ball_covariances(centres: np.ndarray, points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Same as :func:`local_covariances` (the ``points`` within ``radius`` of each centre), faster.
 
     The (centre, point) pairs come from one KD-tree-against-KD-tree search in C
     (``sparse_distance_matrix``), and the sums from one sparse product with the points' moments
-    ``(1, q, q q^T)``, ``q`` taken about the centres' mean so that ``E[q q^T] - E[q] E[q]^T``
+    ``(q, q q^T)``, ``q`` taken about the centres' mean so that ``E[q q^T] - E[q] E[q]^T``
     loses nothing to cancellation. The neighbour sets are identical; the sums are added in
     another order, so the covariances agree with :func:`local_covariances` to about 1e-12
     relative (tests/test_performance_equivalence.py).
+
+    For one centre the search gives its points in the order of the points' tree (whatever the
+    centres' tree: the dual traversal always visits a node's lower child before its upper one),
+    so the sums depend on that tree only: it is reused for the same points (:func:`_points_tree`).
+    The counts are the row lengths of the membership matrix (what a column of ones would sum
+    to, exactly).
 
     Returns
     -------
@@ -156,23 +220,48 @@ def ball_covariances(centres: np.ndarray, points: np.ndarray, radius: float) -> 
         Neighbours found (a centre with fewer than 3 has an all-zero covariance).
     """
     centres = np.asarray(centres, dtype=np.float64)
-    points = np.asarray(points, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     m = centres.shape[0]
     if m == 0 or points.shape[0] == 0:
         return np.zeros((m, 3, 3)), np.zeros(m, dtype=np.int64)
     # The search runs on the given coordinates (shifted ones would round differently at the rim).
-    near = cKDTree(centres).sparse_distance_matrix(cKDTree(points), radius, output_type="ndarray")
+    # It tests every candidate pair, so the centres' tree may be any: an unbalanced one builds
+    # faster and is searched about 7 % faster here.
+    centre_tree = cKDTree(centres, balanced_tree=False, compact_nodes=False)
+    near = centre_tree.sparse_distance_matrix(_points_tree(points), radius, output_type="ndarray")
     q = points - centres.mean(axis=0)
-    rows = near["i"]
-    # Group the pairs by centre (a linear radix pass for up to 65,536 centres) and build the
-    # 0/1 membership matrix directly: scipy's own conversion would sort every row's columns.
-    order = np.argsort(rows.astype(np.uint16) if m <= 65_536 else rows, kind="stable")
-    indptr = np.zeros(m + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=m), out=indptr[1:])
-    member = csr_matrix((np.ones(rows.size), near["j"][order], indptr), shape=(m, points.shape[0]))
-    cov, count = member_covariances(member, q)
+    # The pairs as they come, as a 0/1 COO matrix: a COO product adds each centre's entries in
+    # their order in the list, which is the order a CSR matrix of the pairs grouped by centre
+    # (stably) would add them in, so no grouping is needed. 32-bit indices where they fit
+    # (what scipy would convert them to).
+    index = np.int32 if max(m, points.shape[0], near.size) < 2**31 else np.int64
+    rows, cols = near["i"].astype(index), near["j"].astype(index)
+    count = np.bincount(rows, minlength=m)
+    member = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(m, points.shape[0]))
+    cov = _moment_covariances(member @ _moments(q), count)
     cov[count < 3] = 0.0
     return cov, count
+
+
+def _moments(q: np.ndarray) -> np.ndarray:
+    """(P, 9) moments ``(q, q q^T)`` of (P, 3) points: the three coordinates, then the six
+    products of :data:`_UPPER`."""
+    moments = np.empty((q.shape[0], 9))
+    moments[:, 0:3] = q
+    for col, (i, j) in enumerate(_UPPER):
+        moments[:, 3 + col] = q[:, i] * q[:, j]
+    return moments
+
+
+def _moment_covariances(total: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """(M, 3, 3) covariances from (M, 9) sums of :func:`_moments` over neighbourhoods of
+    ``count`` members (an empty one has an all-zero covariance)."""
+    safe = np.maximum(count, 1).astype(np.float64)
+    mean = total[:, 0:3] / safe[:, None]
+    cov = np.empty((total.shape[0], 3, 3))
+    for col, (i, j) in enumerate(_UPPER):
+        cov[:, i, j] = cov[:, j, i] = total[:, 3 + col] / safe - mean[:, i] * mean[:, j]
+    return cov
 
 
 def member_covariances(member, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,17 +277,21 @@ def member_covariances(member, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     moments = np.empty((q.shape[0], 10))
     moments[:, 0] = 1.0
-    moments[:, 1:4] = q
-    for col, (i, j) in enumerate(_UPPER):
-        moments[:, 4 + col] = q[:, i] * q[:, j]
+    moments[:, 1:] = _moments(q)
     total = member @ moments  # (M, 10): count, sum of q, sums of q_i q_j
     count = np.rint(total[:, 0]).astype(np.int64)
-    safe = np.maximum(count, 1).astype(np.float64)
-    mean = total[:, 1:4] / safe[:, None]
-    cov = np.empty((total.shape[0], 3, 3))
-    for col, (i, j) in enumerate(_UPPER):
-        cov[:, i, j] = cov[:, j, i] = total[:, 4 + col] / safe - mean[:, i] * mean[:, j]
-    return cov, count
+    return _moment_covariances(total[:, 1:], count), count
+
+
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = np.cross(a, b)`` for (M, 3) rows, with numpy's own formula (``a1 b2 - a2 b1``
+    and so on, each product rounded, then the difference), hence bitwise the same, without
+    ``np.cross``'s axis handling and temporaries (3.7 against 1 ms for 33,000 rows)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
 
 
 def smallest_eigenvectors(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +326,9 @@ def smallest_eigenvectors(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     w = np.sort(np.stack([low, 3.0 * mean - top - low, top], axis=1), axis=1)
     shifted = a - w[:, 0, None, None] * np.eye(3)
     r0, r1, r2 = shifted[:, 0], shifted[:, 1], shifted[:, 2]
-    crosses = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=1)
+    crosses = np.empty((m, 3, 3))
+    for k, (p, q) in enumerate(((r0, r1), (r0, r2), (r1, r2))):
+        _cross_into(p, q, crosses[:, k])
     norms = np.einsum("mkj,mkj->mk", crosses, crosses)
     best = np.argmax(norms, axis=1)
     rows = np.arange(m)
@@ -253,7 +348,9 @@ def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
     """
     shift = xy.mean(axis=0)
     q = xy - shift
-    a = np.c_[q, np.ones(len(q))]
+    a = np.empty((q.shape[0], 3))  # [q, 1], built without np.c_ (its parsing costs more than the copy)
+    a[:, :2] = q
+    a[:, 2] = 1.0
     sol, *_ = np.linalg.lstsq(a, (q**2).sum(axis=1), rcond=None)
     centre = sol[:2] / 2.0
     radius = float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
@@ -279,7 +376,7 @@ class SightLines:
         ranges = np.linalg.norm(points, axis=1)
         self.kept = np.flatnonzero(ranges > 0)
         self.ranges = ranges[self.kept]
-        self.tree = cKDTree(points[self.kept] / self.ranges[:, None]) if self.kept.size else None
+        self.tree = cKDTree(take_rows(points, self.kept) / self.ranges[:, None]) if self.kept.size else None
 
     def near(self, points: np.ndarray, angle: float, neighbours: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For (Q, 3) points: ``hit`` (Q, k) whether each of the ``neighbours`` nearest lines of

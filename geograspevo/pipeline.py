@@ -16,7 +16,7 @@ from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, own_clear, own_points, table_clear, tip_centres
 from .errors import ConfigError, GeometryError
-from .features import camera_outside, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, with_outline
+from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, with_outline
 from .filtering import band_pass
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -197,6 +197,25 @@ def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> n
     return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
 
 
+def _strokes_own_clear(positions: np.ndarray, features, radius: float) -> np.ndarray:
+    """(G,) whether no fingertip of G grasps ((G, K, 3) contacts, thumb first) meets the object's
+    own observed points more than a radius before its contact anywhere on its closing stroke
+    along the grasp's mean line (:func:`_stroke_starts`; :func:`collision.own_clear` over the
+    whole stroke). The candidates' check covers the last two radii along the frame's closing
+    line; a stroke starts ``CLOSING_STROKE_M`` out, and on a concave object (a C-clamp, a
+    T-bar) another part of it may stand in the tip's way further out."""
+    g, k, _ = positions.shape
+    if g == 0:
+        return np.ones(0, dtype=bool)
+    c = positions[:, 1:].mean(axis=1) - positions[:, 0]
+    c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
+    outward = np.concatenate([-c[:, None, :], np.repeat(c[:, None, :], k - 1, axis=1)], axis=1).reshape(-1, 3)
+    own, own_tree = own_points(features.cloud, radius, features.cache)
+    reach = (CLOSING_STROKE_M + radius) / radius
+    centres = positions.reshape(-1, 3) + radius * outward  # the tip touching its contact
+    return own_clear(centres, outward, radius, own, own_tree, reach).reshape(g, k).all(axis=1)
+
+
 def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
     """Whether rim contacts are moved level with the others (:func:`_off_the_rim`): not when
     several fingers are spread along a vertical axis (a standing object), one above the other."""
@@ -227,6 +246,12 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         rejected["table"] += int((~keep).sum())
         if not keep.any():
             reason = "every grasp's fingertip stroke would start in the table"
+    if keep.any():
+        clear = _strokes_own_clear(positions[keep], features, radius)
+        rejected["self"] += int((~clear).sum())
+        keep[np.flatnonzero(keep)[~clear]] = False
+        if not keep.any() and not reason:
+            reason = "every grasp's fingertip stroke would pass through the object itself before its contact"
     if (intrinsics is not None or occluders) and keep.any() and camera_outside(features):
         starts = _stroke_starts(positions[keep], radius).reshape(-1, 3)
         unseen = np.zeros(starts.shape[0], dtype=bool)
@@ -387,11 +412,14 @@ def grasp_object(
     cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
     view = intrinsics if cut else None
     skipped_cut = False
-    retry: list = []  # a completed frame without a grasp is tried once more on its observed points alone
+    # A frame without a grasp is tried again: on its observed points alone (``bare``: without
+    # the completion), then with its grasping plane where the whole hand finds the object
+    # (``moved``). Neither is tried again in turn.
+    retry: list = []
+    windows = [(-0.25 * gripper.tip_size_m, 0.25 * gripper.tip_size_m)] + [(f.aperture_lo - tol, f.aperture_hi + tol) for f in gripper.fingers]
     while True:
         with timer("features"):
-            bare = bool(retry)  # the frame is already without the completion
-            frame = retry.pop() if retry else next(frames, None)
+            frame, bare, moved = retry.pop() if retry else (next(frames, None), False, False)
         if frame is None:
             break
         if cut and frame.name != "primary":
@@ -459,13 +487,20 @@ def grasp_object(
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
             break
-        if not bare:
-            with timer("features"):  # the completion may have misplaced the unseen side (a mirror plane off the true one)
+        if not bare and not moved:
+            with timer("features"):
+                # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
+                position = None if cut else hand_position(features, frame, windows, gripper.max_opening_m)
+                shifted = shifted_frame(features, frame, position, params.object) if position is not None else None
+                # The completion may have misplaced the unseen side (a mirror plane off the true one).
                 seen = observed_frame(features, frame, params.object)
                 if seen is not None and section_diameter(features, frame) is not None:
                     seen = None  # a round section's observed part is a chord
+            if shifted is not None:
+                log.debug("object %d: %s frame without a grasp, its plane moved %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
+                retry.append((shifted, False, True))
             if seen is not None:
-                retry.append(seen)
+                retry.append((seen, True, False))
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
     features = used_feats if used_frame is not None else features

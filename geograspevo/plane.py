@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import voxel_groups, voxel_means
+from .geometry import take_rows, voxel_groups, voxel_means
 from .params import PlaneParams
 
 __all__ = ["Plane", "fit_plane", "signed_distance", "plane_basis"]
@@ -199,11 +199,11 @@ def fit_plane(points: np.ndarray, params: PlaneParams = PlaneParams(), seed: int
         inliers = np.abs(signed_distance(points, coeffs)) <= params.distance_threshold
         if inliers.sum() < max(params.min_inliers, 3):
             return None
-        coeffs = _lstsq_plane(points[inliers])
+        coeffs = _lstsq_plane(take_rows(points, inliers))
     inliers = np.abs(signed_distance(points, coeffs)) <= params.distance_threshold
     if inliers.sum() < params.min_inliers:
         return None
-    flat = project_2d(points[inliers], coeffs)
+    flat = project_2d(take_rows(points, inliers), coeffs)
     try:
         flat = flat[_hull_candidates(flat)]
         hull = ConvexHull(flat)

@@ -125,3 +125,18 @@ def test_own_clear_allows_a_tip_onto_a_curved_surface_up_to_the_stated_tilt():
         assert ok == (early <= OWN_EARLY_MAX), (tilt, early)
         seen.add(ok)
     assert seen == {True, False}
+
+
+def test_own_clear_checks_as_long_a_stroke_as_asked():
+    from scipy.spatial import cKDTree
+
+    from geograspevo.collision import own_clear
+
+    r = 0.0125
+    x, y, z = np.eye(3)
+    face = _grid(y, z, [0.0, 0.0, 0.0])
+    centre = np.array([[r, 0.0, 0.0]])
+    plate = np.vstack([face, _grid(y, z, [r * (1.0 + 4.0), 0.0, 0.0])])  # across the stroke 4 radii beyond the tip
+    assert own_clear(centre, x, r, plate, cKDTree(plate)).all()  # the default two radii stop short of it
+    assert not own_clear(centre, x, r, plate, cKDTree(plate), reach_radii=4.5).any()
+    assert not own_clear(centre, x[None], r, plate, cKDTree(plate), reach_radii=4.5).any()  # one direction per tip

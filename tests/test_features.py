@@ -893,3 +893,41 @@ def test_a_lying_l_shape_is_closed_along_its_arms_not_across_the_diagonal():
             assert abs(float(np.asarray(objects[0].major_axis) @ (_table_to_view(elevation, azimuth) @ [0.0, 0.0, 1.0]))) < 0.05  # it lies
             turn = np.degrees(np.arccos(min(1.0, abs(float(np.asarray(objects[0].major_axis) @ along)))))
             assert min(turn, 90.0 - turn) < 3.0, (yaw, elevation, azimuth, turn)
+
+
+def _screwdriver_view(azimuth_deg=90.0, elevation_deg=60.0):
+    """A lying screwdriver, a 110 mm handle 30 mm across (x in [-0.11, 0]) on a 100 mm shaft
+    7 mm across (x in [0, 0.1]), on a table, seen from one camera: points, labels (1 handle,
+    2 shaft), and the camera's pose (eye, table2cam)."""
+    from test_cluster import _box, _lying_can, _view
+
+    from conftest import table_camera
+
+    hv, ht = _lying_can(0.015, 0.11)
+    sv, st = _lying_can(0.0035, 0.1)
+    meshes = [_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (hv + [-0.055, 0.0, 0.0], ht), (sv + [0.05, 0.0, 0.0115], st)]
+    points, truth, _ = _view(meshes, np.random.default_rng(0), azimuth_deg=azimuth_deg, elevation_deg=elevation_deg, distance=0.7)
+    return points, truth, table_camera(elevation_deg, azimuth_deg, 0.7)
+
+
+def test_hand_position_moves_the_plane_onto_the_part_that_holds_the_whole_hand():
+    from geograspevo.features import hand_position
+    from geograspevo.gripper import load_gripper
+
+    points, truth, (eye, table2cam) = _screwdriver_view()
+    up = table2cam @ [0.0, 0.0, 1.0]
+    tool = points[np.isin(truth, [1, 2])]
+    feats = object_features(tool, up, tip_size_mm=25)
+    frame = grasp_frames(feats)[0]
+    to_table = lambda p: p @ table2cam + eye  # noqa: E731 (camera frame to table frame)
+    plane_x = to_table(feats.centroid + float(np.mean((frame.initial - feats.centroid) @ frame.axis)) * frame.axis)[0]
+    assert -0.01 < plane_x < 0.04  # the middle of its extent: where handle and shaft meet
+    gripper = load_gripper("paper-3f")  # fingers 35 to 45 mm either side of the thumb
+    windows = [(-0.00625, 0.00625)] + [(f.aperture_lo, f.aperture_hi) for f in gripper.fingers]
+    moved = hand_position(feats, frame, windows, gripper.max_opening_m)
+    assert moved is not None
+    assert -0.075 < to_table(feats.centroid + moved * frame.axis)[0] < -0.035  # near the handle's middle, -0.055
+    handle = object_features(points[truth == 1], up, tip_size_mm=25)  # a plain cylinder: nowhere better
+    assert hand_position(handle, grasp_frames(handle)[0], windows, gripper.max_opening_m) is None
+    narrow = hand_position(feats, frame, windows, 0.01)  # a hand that opens 10 mm holds the shaft alone
+    assert narrow is not None and 0.03 < to_table(feats.centroid + narrow * frame.axis)[0] < 0.07

@@ -10,16 +10,27 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import SAMPLES, random_rotation
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, Delaunay, cKDTree
 
 from geograspevo import detect, load_scene
+from geograspevo import cluster as cluster_module
 from geograspevo import features as features_module
 from geograspevo import plane as plane_module
 from geograspevo.cluster import euclidean_clusters
 from geograspevo.collision import Obstacles, objects_clear
-from geograspevo.geometry import ball_covariances, local_covariances, voxel_groups, voxel_representatives
+from geograspevo.geometry import (
+    ball_covariances,
+    fit_circle,
+    local_covariances,
+    member_covariances,
+    smallest_eigenvectors,
+    take_rows,
+    voxel_groups,
+    voxel_means,
+    voxel_representatives,
+)
 from geograspevo.params import ClusterParams, PlaneParams
 from geograspevo.plane import _hull_candidates, fit_plane, signed_distance
 
@@ -210,6 +221,149 @@ def test_ball_covariances_on_real_objects(shared_data):
         _assert_covariances_close(
             ball_covariances(centres, cloud, 0.025), reference_local_covariances(centres, cloud, 0.025)
         )
+
+
+def reference_ball_covariances(centres, points, radius):
+    """ball_covariances before the tree reuse and the 32-bit gather: a fresh tree, a column of
+    ones for the counts."""
+    m = centres.shape[0]
+    if m == 0 or points.shape[0] == 0:
+        return np.zeros((m, 3, 3)), np.zeros(m, dtype=np.int64)
+    near = cKDTree(centres).sparse_distance_matrix(cKDTree(points), radius, output_type="ndarray")
+    q = points - centres.mean(axis=0)
+    rows = near["i"]
+    order = np.argsort(rows.astype(np.uint16) if m <= 65_536 else rows, kind="stable")
+    indptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=m), out=indptr[1:])
+    member = csr_matrix((np.ones(rows.size), near["j"][order], indptr), shape=(m, points.shape[0]))
+    moments = np.empty((q.shape[0], 10))
+    moments[:, 0] = 1.0
+    moments[:, 1:4] = q
+    upper = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    for col, (i, j) in enumerate(upper):
+        moments[:, 4 + col] = q[:, i] * q[:, j]
+    total = member @ moments
+    count = np.rint(total[:, 0]).astype(np.int64)
+    safe = np.maximum(count, 1).astype(np.float64)
+    mean = total[:, 1:4] / safe[:, None]
+    cov = np.empty((m, 3, 3))
+    for col, (i, j) in enumerate(upper):
+        cov[:, i, j] = cov[:, j, i] = total[:, 4 + col] / safe - mean[:, i] * mean[:, j]
+    cov[count < 3] = 0.0
+    return cov, count
+
+
+def _assert_bitwise(got, want):
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype and g.shape == w.shape
+        assert g.tobytes() == w.tobytes()
+
+
+def test_ball_covariances_are_bitwise_the_previous_version(rng):
+    pts = _scene(rng, n_plane=8000, n_objects=2)
+    support = pts[::3].copy()
+    for radius in (0.005, 0.01, 0.025):
+        for k in range(3):  # the first call builds the support's tree, the others reuse it
+            centres = pts[rng.choice(pts.shape[0], 200 + 50 * k, replace=False)]
+            got = ball_covariances(centres, support, radius)
+            _assert_bitwise(got, reference_ball_covariances(centres, support, radius))
+
+
+def test_ball_covariances_tree_is_not_reused_for_changed_points(rng):
+    pts = _scene(rng, n_plane=4000, n_objects=2)
+    centres = pts[::50]
+    ball_covariances(centres, pts, 0.02)
+    pts[::2] += 0.003  # the same array, changed in place after its tree was built
+    _assert_bitwise(ball_covariances(centres, pts, 0.02), reference_ball_covariances(centres, pts, 0.02))
+    other = pts.copy()
+    other[0, 0] = np.nextafter(other[0, 0], np.inf)  # one bit apart
+    _assert_bitwise(ball_covariances(centres, other, 0.02), reference_ball_covariances(centres, other, 0.02))
+    for cloud in _clouds(rng):  # many clouds: old trees leave the cache
+        _assert_bitwise(ball_covariances(cloud[::7], cloud, 0.01), reference_ball_covariances(cloud[::7], cloud, 0.01))
+
+
+def test_take_rows_is_indexing(rng):
+    a = rng.normal(size=(500, 3))
+    indices = (rng.integers(0, 500, 1000), rng.random(500) < 0.3, np.zeros(0, np.int64), np.zeros(500, bool))
+    for index in indices:
+        for arr in (a, a[:, 0], rng.integers(0, 9, size=(500, 2))):
+            got, want = take_rows(arr, index), arr[index]
+            assert got.dtype == want.dtype and got.shape == want.shape and got.tobytes() == want.tobytes()
+    with pytest.raises(IndexError):
+        take_rows(a, np.ones(499, dtype=bool))
+    with pytest.raises(IndexError):
+        take_rows(a, [500])
+
+
+def reference_fit_circle(xy):
+    shift = xy.mean(axis=0)
+    q = xy - shift
+    a = np.c_[q, np.ones(len(q))]
+    sol, *_ = np.linalg.lstsq(a, (q**2).sum(axis=1), rcond=None)
+    centre = sol[:2] / 2.0
+    radius = float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+    rms = float(np.sqrt(np.mean((np.linalg.norm(q - centre, axis=1) - radius) ** 2)))
+    return centre + shift, radius, rms
+
+
+def test_fit_circle_is_bitwise_the_reference(rng):
+    for k in (3, 10, 200, 5000):
+        angle = rng.uniform(0, 2 * np.pi, k)
+        xy = np.c_[np.cos(angle), np.sin(angle)] * 0.03 + rng.normal(scale=1e-3, size=(k, 2)) + [0.4, -0.2]
+        got, want = fit_circle(xy), reference_fit_circle(xy)
+        assert got[0].tobytes() == want[0].tobytes() and got[1:] == want[1:]
+
+
+def reference_pair_normals(centres, i, j):
+    n = centres.shape[0]
+    rows, cols = np.r_[i, j, np.arange(n)], np.r_[j, i, np.arange(n)]
+    member = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
+    cov, count = member_covariances(member, centres - centres.mean(axis=0))
+    w, normals = smallest_eigenvectors(cov)
+    normals[np.einsum("ij,ij->i", normals, centres) > 0] *= -1.0
+    total = w.sum(axis=1)
+    surface = (count >= 4) & (total > 0) & (w[:, 1] > cluster_module._LINE_RATIO * w[:, 2])
+    variation = np.where(surface, w[:, 0] / np.where(total > 0, total, 1.0), 1.0)
+    return normals, variation
+
+
+def test_pair_normals_are_bitwise_the_reference(rng):
+    pts = _scene(rng, n_plane=20_000)
+    centres = voxel_means(pts, *voxel_groups(pts, 0.004))
+    near = cKDTree(centres).query_pairs(0.01, output_type="ndarray")
+    i, j = near[:, 0], near[:, 1]
+    _assert_bitwise(cluster_module._pair_normals(centres, i, j), reference_pair_normals(centres, i, j))
+
+
+def test_convex_segments_skip_the_radius_filter_only_when_it_keeps_every_pair(rng):
+    pts = _scene(rng, n_plane=20_000)
+    inverse, counts = voxel_groups(pts, 0.004)
+    centres = voxel_means(pts, inverse, counts)
+    pairs = cKDTree(centres).query_pairs(0.015, output_type="ndarray")
+    for params in (ClusterParams(), ClusterParams(normal_radius=0.008), ClusterParams(adjacency_voxels=3.0)):
+        want = reference_convex_segments(centres, pairs, params)
+        np.testing.assert_array_equal(cluster_module.convex_segments(centres, pairs, params), want)
+
+
+def test_dense_ranks_are_unique_inverse(rng):
+    cases = (rng.integers(-1, 50, 1000), rng.integers(0, 3, 7), np.array([5]), np.arange(10)[::-1] * 3)
+    for values in (*cases, np.zeros(0, np.int64)):
+        got = cluster_module._dense_ranks(values)
+        want = np.unique(values, return_inverse=True)[1]
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def reference_convex_segments(centres, pairs, params):
+    """convex_segments before this session: the radius filter always applied."""
+    adjacency = params.adjacency_voxels * params.voxel
+    tree = cKDTree(centres, balanced_tree=False, compact_nodes=False)
+    near = tree.query_pairs(min(max(params.normal_radius, adjacency), params.tolerance), output_type="ndarray")
+    offset = centres[near[:, 0]] - centres[near[:, 1]]
+    dist = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    in_radius = dist <= params.normal_radius
+    normals, variation = reference_pair_normals(centres, near[in_radius, 0], near[in_radius, 1])
+    label = cluster_module._regions(centres, pairs, near, offset, dist, normals, variation, params)
+    return cluster_module._join_convex(centres, pairs, label, normals, params)
 
 
 # --------------------------------------------------------------------------- plane

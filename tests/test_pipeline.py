@@ -593,3 +593,50 @@ def test_a_completed_frame_without_a_grasp_is_tried_on_its_observed_points(monke
     monkeypatch.setattr(pipeline_module, "observed_frame", lambda *a, **k: None)
     (box,) = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
     assert box.status == "no_grasp"
+
+
+def test_a_frame_whose_plane_falls_where_the_object_narrows_is_tried_with_the_plane_moved(monkeypatch):
+    """A lying screwdriver's grasping plane, at the middle of its extent, lies where its 30 mm
+    handle meets its 7 mm shaft: a finger spread 35 to 45 mm towards the shaft finds nothing.
+    With the plane moved onto the handle every contact is on it; without, no grasp."""
+    from test_features import _screwdriver_view
+
+    import geograspevo.pipeline as pipeline_module
+
+    points, truth, (eye, table2cam) = _screwdriver_view()
+
+    def tool():
+        return [o for o in detect(points, "paper-3f", seed=0).objects if np.isin(truth[o.indices], [1, 2]).mean() > 0.9 and o.n_points > 1000]
+
+    (obj,) = tool()
+    assert obj.status == "ok", obj.reason
+    xs = [float((np.asarray(c.position) @ table2cam + eye)[0]) for c in obj.grasps[0].contacts]
+    assert all(-0.11 < x < 0.0 for x in xs), xs  # every contact on the handle
+    monkeypatch.setattr(pipeline_module, "hand_position", lambda *a, **k: None)
+    (obj,) = tool()
+    assert obj.status == "no_grasp" and "no candidate for finger" in obj.reason
+
+
+def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
+    """Two contacts 6 cm apart on a slab's faces x = 0 and x = 0.06 (the hand closes along +x
+    from the thumb). A plate of the same object 5.5 cm behind the thumb's contact stands in its
+    stroke (40 mm plus a radius), beyond the candidates' two radii: the grasp is refused;
+    without it, kept."""
+    from types import SimpleNamespace
+
+    from scipy.spatial import cKDTree
+
+    from geograspevo.collision import own_clear
+    from geograspevo.pipeline import _strokes_own_clear
+
+    s = np.arange(-0.03, 0.03 + 1e-9, 0.001)
+    a, b = np.meshgrid(s, s, indexing="ij")
+    face = lambda x: np.c_[np.full(a.size, x), a.ravel(), b.ravel()]  # noqa: E731 (a plane x = const)
+    positions = np.array([[[0.0, 0.0, 0.0], [0.06, 0.0, 0.0]]])
+    r = 0.0125
+    slab = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06)]), cache={})
+    assert _strokes_own_clear(positions, slab, r).tolist() == [True]
+    walled = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), face(-0.055)]), cache={})
+    assert _strokes_own_clear(positions, walled, r).tolist() == [False]
+    thumb_centre = np.array([[-r, 0.0, 0.0]])
+    assert own_clear(thumb_centre, np.array([-1.0, 0.0, 0.0]), r, walled.cloud, cKDTree(walled.cloud)).all()  # the candidates' check passes it
