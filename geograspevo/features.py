@@ -1243,10 +1243,12 @@ def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
 
 def observed_frame(features: ObjectFeatures, frame: GraspFrame, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
     """``frame`` rebuilt without the hidden-side completion (its outline and initial points from
-    the observed points only), or None when it had nothing completed."""
+    the observed points only) at the same grasping plane (a moved one stays moved), or None when
+    it had nothing completed."""
     if not any(frame.initial_predicted) and not np.isfinite(frame.outline_mirror).any() and not (_drops(frame) > 0).any() and not _on_equator(frame).any():
         return None
-    return _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False))
+    seen = _frame(features, frame.axis, frame.closing, frame.name, dataclasses.replace(params, complete_hidden_side=False), middle=frame.middle if np.isfinite(frame.middle) else None)
+    return None if seen is None else dataclasses.replace(seen, beside_handle=frame.beside_handle)  # the same grasping plane
 
 
 def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tuple[float, float]], max_width: float) -> float | None:
@@ -1285,8 +1287,8 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
     if np.any(section > 0):  # a protrusion (a mug's handle) counts no more than the object's common width
         section = np.minimum(section, np.percentile(section[section > 0], HAND_CAP_PERCENTILE))
     centres = lo_edge + (np.arange(n) + 0.5) * HAND_BIN_M
-    if frame.beside_handle:
-        return None  # its plane keeps clear of a handle: the hand's place is where it is
+    if frame.beside_handle or not np.isfinite(frame.middle):
+        return None  # its plane keeps clear of a handle (the hand's place is where it is), or is not known
     old = frame.middle
 
     def worth(x: np.ndarray) -> np.ndarray:  # (X,) positions -> their weakest window's widest section, either side

@@ -211,7 +211,7 @@ def _strokes_own_clear(positions: np.ndarray, features, radius: float) -> np.nda
     c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
     outward = np.concatenate([-c[:, None, :], np.repeat(c[:, None, :], k - 1, axis=1)], axis=1).reshape(-1, 3)
     own, own_tree = own_points(features.cloud, radius, features.cache)
-    reach = (CLOSING_STROKE_M + radius) / radius
+    reach = CLOSING_STROKE_M / radius  # from the tip touching its contact back to where _stroke_starts starts it
     centres = positions.reshape(-1, 3) + radius * outward  # the tip touching its contact
     return own_clear(centres, outward, radius, own, own_tree, reach).reshape(g, k).all(axis=1)
 
@@ -223,9 +223,10 @@ def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
 
 
 def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, plane, intrinsics, rejected: dict, obstacles=None, object_id: int = 0, level: bool = True, slopes: bool = False):
-    """Drop the ranked tuples whose fingertip strokes would start in the table or, with
-    ``intrinsics`` (given for an object cut by the image border), outside the image (and, with
-    ``check_occluders``, behind another object); and, with ``slopes`` (the frame is wide
+    """Drop the ranked tuples whose fingertip strokes would start in the table, or meet the
+    object itself well before their contacts (:func:`_strokes_own_clear`), or, with
+    ``intrinsics`` (given for an object cut by the image border), start outside the image (and,
+    with ``check_occluders``, behind another object); and, with ``slopes`` (the frame is wide
     against the normals' neighbourhood) and a table, those whose every side contact faces up,
     or every one down, too steeply for the squeeze to hold (:func:`_squeeze_holds`).
 
@@ -234,8 +235,6 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     and, when none survives, why.
     """
     occluders = obstacles is not None and params.object.check_occluders
-    if plane is None and intrinsics is None and not occluders:
-        return ts, ""
     idx = np.c_[ts.thumb, ts.fingers]
     positions, moved = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
     radius = 0.5 * gripper.tip_size_m

@@ -139,4 +139,6 @@ def test_own_clear_checks_as_long_a_stroke_as_asked():
     plate = np.vstack([face, _grid(y, z, [r * (1.0 + 4.0), 0.0, 0.0])])  # across the stroke 4 radii beyond the tip
     assert own_clear(centre, x, r, plate, cKDTree(plate)).all()  # the default two radii stop short of it
     assert not own_clear(centre, x, r, plate, cKDTree(plate), reach_radii=4.5).any()
-    assert not own_clear(centre, x[None], r, plate, cKDTree(plate), reach_radii=4.5).any()  # one direction per tip
+    two = np.array([[r, 0.0, 0.0], [-r, 0.0, 0.0]])  # the same contact, tips closing from either side
+    directions = np.array([x, -x])  # one direction per tip: the plate lies behind the first only
+    np.testing.assert_array_equal(own_clear(two, directions, r, plate, cKDTree(plate), reach_radii=4.5), [False, True])

@@ -911,7 +911,9 @@ def _screwdriver_view(azimuth_deg=90.0, elevation_deg=60.0):
 
 
 def test_hand_position_moves_the_plane_onto_the_part_that_holds_the_whole_hand():
-    from geograspevo.features import hand_position
+    import dataclasses
+
+    from geograspevo.features import hand_position, observed_frame, shifted_frame
     from geograspevo.gripper import load_gripper
 
     points, truth, (eye, table2cam) = _screwdriver_view()
@@ -931,3 +933,13 @@ def test_hand_position_moves_the_plane_onto_the_part_that_holds_the_whole_hand()
     assert hand_position(handle, grasp_frames(handle)[0], windows, gripper.max_opening_m) is None
     narrow = hand_position(feats, frame, windows, 0.01)  # a hand that opens 10 mm holds the shaft alone
     assert narrow is not None and 0.03 < to_table(feats.centroid + narrow * frame.axis)[0] < 0.07
+    # Fingers to one side only: with the thumb on either side the spread axis is reversed, so a
+    # hand and its mirror image are worth the same everywhere and go to the same place (one way
+    # round only, a hand whose fingers point at the shaft would be moved and its mirror not).
+    for lo, hi in ((0.035, 0.045), (0.06, 0.08), (0.09, 0.1)):
+        one_way = hand_position(feats, frame, [(-0.00625, 0.00625), (lo, hi)], gripper.max_opening_m)
+        mirrored = hand_position(feats, frame, [(-0.00625, 0.00625), (-hi, -lo)], gripper.max_opening_m)
+        assert one_way == mirrored, (lo, hi, one_way, mirrored)
+    assert hand_position(feats, dataclasses.replace(frame, beside_handle=True), windows, gripper.max_opening_m) is None  # kept clear of a handle
+    assert hand_position(feats, dataclasses.replace(frame, middle=float("nan")), windows, gripper.max_opening_m) is None  # plane unknown
+    assert observed_frame(feats, shifted_frame(feats, frame, moved)).middle == moved  # the observed retry keeps a moved plane

@@ -640,3 +640,38 @@ def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
     assert _strokes_own_clear(positions, walled, r).tolist() == [False]
     thumb_centre = np.array([[-r, 0.0, 0.0]])
     assert own_clear(thumb_centre, np.array([-1.0, 0.0, 0.0]), r, walled.cloud, cKDTree(walled.cloud)).all()  # the candidates' check passes it
+    # The stroke starts CLOSING_STROKE_M + r behind the contact (_stroke_starts), so its sphere reaches
+    # 40 + 2 x 12.5 = 65 mm back: a wall 60 mm back is in its way, one 70 mm back is not.
+    near = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), face(-0.06)]), cache={})
+    far = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), face(-0.07)]), cache={})
+    assert _strokes_own_clear(positions, near, r).tolist() == [False]
+    assert _strokes_own_clear(positions, far, r).tolist() == [True]
+    behind_finger = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), face(0.115)]), cache={})  # 55 mm beyond the finger's face
+    assert _strokes_own_clear(positions, behind_finger, r).tolist() == [False]
+
+
+def test_the_stroke_filter_drops_a_grasp_whose_stroke_meets_the_object_with_or_without_a_table():
+    """_stroke_filter applies the whole-stroke check (and counts it as ``self``) whether or not
+    a table plane is known."""
+    from types import SimpleNamespace
+
+    from geograspevo.params import DetectParams
+    from geograspevo.pipeline import _stroke_filter
+    from geograspevo.ranking import TupleScores
+
+    s = np.arange(-0.03, 0.03 + 1e-9, 0.001)
+    a, b = np.meshgrid(s, s, indexing="ij")
+    face = lambda x: np.c_[np.full(a.size, x), a.ravel(), b.ravel()] + [0.0, 0.0, 0.5]  # noqa: E731 (x = const, 0.5 m above a table z = 0)
+    points = np.array([[0.0, 0.0, 0.5], [0.06, 0.0, 0.5]])
+    normals = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    ts = TupleScores(thumb=np.array([0]), fingers=np.array([[1]]), score=np.array([1.0]), terms=np.ones((1, 5)))
+    gripper = load_gripper("robotiq-2f-85")
+    up = np.array([0.0, 0.0, 1.0])
+    for plane in (np.array([0.0, 0.0, 1.0, 0.0]), None):
+        walled = SimpleNamespace(points=points, normals=normals, up=up, cloud=np.vstack([face(0.0), face(0.06), face(-0.05)]), cache={})
+        rejected = {"table": 0, "self": 0, "occluded": 0, "slope": 0}
+        kept, reason = _stroke_filter(ts, walled, gripper, DetectParams(), plane, None, rejected)
+        assert kept is None and "pass through the object itself" in reason and rejected["self"] == 1, plane
+        open_ = SimpleNamespace(points=points, normals=normals, up=up, cloud=np.vstack([face(0.0), face(0.06)]), cache={})
+        kept, reason = _stroke_filter(ts, open_, gripper, DetectParams(), plane, None, dict.fromkeys(rejected, 0))
+        assert kept is ts and reason == "", plane
