@@ -1273,6 +1273,9 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
     between its 30 mm handle and its 7 mm shaft leaves the fingers spread towards the shaft
     nothing within reach, while the handle alone holds a whole 85 mm hand.
     """
+    if frame.beside_handle or not np.isfinite(frame.middle):
+        return None  # its plane keeps clear of a handle (the hand's place is where it is), or is not known
+    old = frame.middle
     along = (features.cloud - features.centroid) @ frame.axis
     across = (features.cloud - features.centroid) @ frame.closing
     lo_edge = float(along.min())
@@ -1287,9 +1290,6 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
     if np.any(section > 0):  # a protrusion (a mug's handle) counts no more than the object's common width
         section = np.minimum(section, np.percentile(section[section > 0], HAND_CAP_PERCENTILE))
     centres = lo_edge + (np.arange(n) + 0.5) * HAND_BIN_M
-    if frame.beside_handle or not np.isfinite(frame.middle):
-        return None  # its plane keeps clear of a handle (the hand's place is where it is), or is not known
-    old = frame.middle
 
     def worth(x: np.ndarray) -> np.ndarray:  # (X,) positions -> their weakest window's widest section, either side
         sides = []
@@ -1299,8 +1299,8 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
                 a, b = sorted((sign * lo, sign * hi))
                 first = np.clip(np.floor((x + a - lo_edge) / HAND_BIN_M).astype(np.int64), 0, n)
                 last = np.clip(np.floor((x + b - lo_edge) / HAND_BIN_M).astype(np.int64) + 1, 0, n)
-                # widest section in [first, last) per position: a sparse table would do it in
-                # O(1), but windows span a few bins, so a running maximum over their width will
+                # the widest section in [first, last) of each position: a window spans a few
+                # bins, so a maximum taken bin by bin over its width (not over the positions)
                 span = int(np.max(last - first)) if x.size else 0
                 best = np.zeros(x.size)
                 for k in range(max(span, 0)):

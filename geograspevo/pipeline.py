@@ -175,6 +175,13 @@ def _off_the_rim(
     return positions - drop[..., None] * up, drop
 
 
+def _closing_lines(positions: np.ndarray) -> np.ndarray:
+    """(G, 3) unit line each of G grasps ((G, K, 3) contacts, thumb first) closes along: from
+    the thumb towards the fingers' mean."""
+    c = positions[:, 1:].mean(axis=1) - positions[:, 0]
+    return c / np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
+
+
 def _stroke_starts(positions: np.ndarray, radius: float) -> np.ndarray:
     """(G, K, 3) fingertip centres at the start of each closing stroke of G grasps (G, K, 3).
 
@@ -182,8 +189,7 @@ def _stroke_starts(positions: np.ndarray, radius: float) -> np.ndarray:
     ``CLOSING_STROKE_M`` plus a tip radius behind its contact along ``+c``, the fingers along
     ``-c`` (the harness's ``execute_grasp`` and the lift test close the same way).
     """
-    c = positions[:, 1:].mean(axis=1) - positions[:, 0]
-    c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
+    c = _closing_lines(positions)
     back = CLOSING_STROKE_M + radius
     return np.concatenate([positions[:, :1] - back * c[:, None], positions[:, 1:] + back * c[:, None]], axis=1)
 
@@ -207,8 +213,7 @@ def _strokes_own_clear(positions: np.ndarray, features, radius: float) -> np.nda
     g, k, _ = positions.shape
     if g == 0:
         return np.ones(0, dtype=bool)
-    c = positions[:, 1:].mean(axis=1) - positions[:, 0]
-    c /= np.maximum(np.linalg.norm(c, axis=1), 1e-12)[:, None]
+    c = _closing_lines(positions)
     outward = np.concatenate([-c[:, None, :], np.repeat(c[:, None, :], k - 1, axis=1)], axis=1).reshape(-1, 3)
     own, own_tree = own_points(features.cloud, radius, features.cache)
     reach = CLOSING_STROKE_M / radius  # from the tip touching its contact back to where _stroke_starts starts it
@@ -418,7 +423,13 @@ def grasp_object(
     windows = [(-0.25 * gripper.tip_size_m, 0.25 * gripper.tip_size_m)] + [(f.aperture_lo - tol, f.aperture_hi + tol) for f in gripper.fingers]
     while True:
         with timer("features"):
-            frame, bare, moved = retry.pop() if retry else (next(frames, None), False, False)
+            if retry:  # built only when its turn comes: the one before may find the grasp
+                build, bare, moved = retry.pop()
+                frame = build()
+                if frame is None:  # nothing to retry after all
+                    continue
+            else:
+                frame, bare, moved = next(frames, None), False, False
         if frame is None:
             break
         if cut and frame.name != "primary":
@@ -490,16 +501,17 @@ def grasp_object(
             with timer("features"):
                 # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
                 position = None if cut else hand_position(features, frame, windows, gripper.max_opening_m)
-                shifted = shifted_frame(features, frame, position, params.object) if position is not None else None
-                # The completion may have misplaced the unseen side (a mirror plane off the true one).
-                seen = observed_frame(features, frame, params.object)
-                if seen is not None and section_diameter(features, frame) is not None:
-                    seen = None  # a round section's observed part is a chord
-            if shifted is not None:
-                log.debug("object %d: %s frame without a grasp, its plane moved %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
-                retry.append((shifted, False, True))
-            if seen is not None:
-                retry.append((seen, True, False))
+            if position is not None:
+                log.debug("object %d: %s frame without a grasp, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
+                retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True))
+
+            def observed(f=frame):
+                """The completion may have misplaced the unseen side (a mirror plane off the true
+                one); not for a round section, whose observed part is a chord."""
+                seen = observed_frame(features, f, params.object)
+                return seen if seen is None or section_diameter(features, f) is None else None
+
+            retry.append((observed, True, False))
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
     features = used_feats if used_frame is not None else features
