@@ -21,6 +21,7 @@ import fnmatch
 import glob
 import json
 import logging
+import math
 import os
 import signal
 import sys
@@ -298,7 +299,11 @@ def _manifest_rows(path: Path) -> list[tuple[int, Any]]:
                             rows.append((number, json.loads(line)))
                         except ValueError as err:
                             raise ConfigError(f"line {number}: not JSON ({err})", source=str(path)) from None
+                        except RecursionError:
+                            raise ConfigError(f"line {number}: not JSON (nested too deeply)", source=str(path)) from None
             return rows
+    except csv.Error as err:  # a field over the csv module's size limit, a NUL byte
+        raise ConfigError(f"not a readable CSV manifest: {err}", source=str(path)) from None
     except OSError as err:
         raise ConfigError(f"cannot read: {err.strerror}", source=str(path)) from None
     except UnicodeDecodeError:
@@ -344,14 +349,18 @@ def read_manifest(path: str | os.PathLike) -> tuple[BatchJob, ...]:
                 continue
             if key == "depth_unit_m":
                 try:
+                    if isinstance(value, bool):  # JSON true is not 1.0
+                        raise TypeError
                     values[key] = float(value)
                 except (TypeError, ValueError):
                     raise ConfigError(
                         f"{where}: depth_unit_m: expected a number, got {value!r}", source=str(path)
                     ) from None
-                if not values[key] > 0:
-                    raise ConfigError(f"{where}: depth_unit_m must be positive, got {value!r}", source=str(path))
+                if not (values[key] > 0 and math.isfinite(values[key])):
+                    raise ConfigError(f"{where}: depth_unit_m must be a positive finite number, got {value!r}", source=str(path))
             elif isinstance(value, str):
+                if "\0" in value:
+                    raise ConfigError(f"{where}: {key}: the path holds a NUL byte", source=str(path))
                 values[key] = str(base / value.strip())
             else:
                 raise ConfigError(f"{where}: {key}: expected a path string, got {value!r}", source=str(path))
@@ -695,6 +704,37 @@ class _LocalBackend:
         self.executor.shutdown(wait=True)
 
 
+def _reachable(address: str) -> None:
+    """Raise ConfigError unless a TCP connection to a Dask scheduler ``address`` (``tcp://HOST:PORT``,
+    ``HOST:PORT`` or ``HOST``, port 8786 by default; ``tls://`` alike) opens within
+    ``_CONNECT_TIMEOUT_S``: an unknown host, a bad port or a refused connection fail at once,
+    with one line, instead of after the client's timeout. Other protocols are left to Dask."""
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address if "://" in address else f"tcp://{address}"
+    parts = urlsplit(text)
+    if parts.scheme not in ("tcp", "tls"):
+        return
+    hint = "give the scheduler's address as tcp://HOST:PORT (`dask scheduler` prints it)"
+    try:
+        host, port = parts.hostname, parts.port or 8786
+    except ValueError as err:
+        raise ConfigError(f"bad Dask scheduler address {address!r}: {err}", hint=hint) from None
+    if not host or parts.path not in ("", "/"):
+        raise ConfigError(f"bad Dask scheduler address {address!r}", hint=hint)
+    try:
+        socket.create_connection((host, port), timeout=_CONNECT_TIMEOUT_S).close()
+    except socket.gaierror:
+        raise ConfigError(f"cannot connect to the Dask scheduler {address}: unknown host {host!r}", hint=hint) from None
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        raise ConfigError(
+            f"cannot connect to the Dask scheduler {address}: {reason}",
+            hint="start one with `dask scheduler` and workers with `dask worker tcp://HOST:8786`",
+        ) from None
+
+
 class _DaskBackend:
     """The workers of a Dask distributed cluster, through ``Client.get_executor()``."""
 
@@ -711,6 +751,7 @@ class _DaskBackend:
             ) from None
         self._own = isinstance(scheduler, str)
         if self._own:
+            _reachable(scheduler)  # before a Client exists: a failed one complains again when collected
             try:
                 self.client = Client(scheduler, timeout=_CONNECT_TIMEOUT_S, set_as_default=False)
             except (OSError, ValueError, TypeError) as err:
@@ -1045,6 +1086,7 @@ def run_batch(
     outdir = Path(os.path.abspath(outdir))
     if outdir.exists() and not outdir.is_dir():
         raise InputError("the output path is not a folder", source=str(outdir))
+    created = not outdir.exists()
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -1102,6 +1144,8 @@ def run_batch(
         final.extend(r for name, r in earlier.items() if name not in names)
     except BaseException:
         index.close()
+        if created:  # nothing run (an unreachable scheduler): leave no empty folder behind
+            _remove_if_empty(outdir)
         raise
     index.close_and_rewrite(final)
     return BatchSummary(
@@ -1116,6 +1160,18 @@ def run_batch(
 
 
 # --------------------------------------------------------------------------- the command
+
+
+def _remove_if_empty(outdir: Path) -> None:
+    """Remove a folder that holds nothing but an empty index."""
+    try:
+        entries = list(outdir.iterdir())
+        if all(e.name == INDEX_NAME and e.is_file() and e.stat().st_size == 0 for e in entries):
+            for e in entries:
+                e.unlink()
+            outdir.rmdir()
+    except OSError:
+        pass
 
 
 def _raise_keyboard_interrupt(signum, frame):  # pragma: no cover - exercised by a real SIGTERM

@@ -231,27 +231,69 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
             from .errors import InputError
 
             raise InputError("output folder does not exist", source=str(target))
-    if viz_stages is not None and viz_stages.exists() and not viz_stages.is_dir():
-        from .errors import InputError
-
-        raise InputError("exists and is not a folder (--viz-stages writes a folder of pictures)", source=str(viz_stages))
+    _check_targets(source, output, viz, viz_stages)
     scene = load_scene(source, color=color, intrinsics=intrinsics, depth_unit_m=depth_unit)
     result = run_detect(scene, spec, seed=seed, params=params)
     text = dumps(result.to_dict(timing=not no_timing))
-    if viz is not None or viz_stages is not None:
-        from . import viz as viz_module
+    viz_new = viz is not None and not viz.exists()
+    stages_new = viz_stages is not None and not viz_stages.exists()
+    stages_before = set(viz_stages.iterdir()) if viz_stages is not None and not stages_new else set()
+    try:
+        if viz is not None or viz_stages is not None:
+            from . import viz as viz_module
 
-        if viz is not None:
-            viz_module.render_result(result, viz)
-        if viz_stages is not None:
-            viz_stages.mkdir(parents=True, exist_ok=True)
-            viz_module.render_stages(result, viz_stages)
-    if output is not None:
-        write_atomic(output, text)
-    else:
-        click.echo(text, nl=False)
+            if viz is not None:
+                viz_module.render_result(result, viz)
+            if viz_stages is not None:
+                viz_stages.mkdir(parents=True, exist_ok=True)
+                viz_module.render_stages(result, viz_stages)
+        if output is not None:
+            write_atomic(output, text)
+        else:
+            click.echo(text, nl=False)
+    except BaseException:  # no picture of a run whose result was not written
+        if viz_new:
+            viz.unlink(missing_ok=True)
+        if viz_stages is not None and viz_stages.is_dir():
+            for made in set(viz_stages.iterdir()) - stages_before:
+                made.unlink(missing_ok=True)
+            if stages_new:
+                viz_stages.rmdir()
+        raise
     if not ctx.find_root().obj.get("quiet"):
         click.echo(_summary(result), err=True)
+
+
+def _check_targets(source, output: Path | None, viz: Path | None, viz_stages: Path | None) -> None:
+    """Refuse, before anything runs, output paths that cannot be written: a folder where a file
+    goes, a folder that cannot be written into, the input itself."""
+    import os
+
+    from .errors import InputError
+
+    def writable_folder(path: Path) -> bool:
+        probe = path
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+
+    for target in (output, viz):
+        if target is None:
+            continue
+        if target.is_dir():
+            raise InputError("output path is a directory", source=str(target))
+        if target.exists() and not target.is_file():
+            continue  # a device or a pipe (/dev/null): written into
+        if not writable_folder(target.parent if str(target.parent) else Path(".")):
+            raise InputError("cannot write here: permission denied", source=str(target))
+    if output is not None and isinstance(source, (str, Path)) and Path(source).is_file() and output.exists():
+        if os.path.samefile(output, source):
+            raise InputError("the output would overwrite the input", source=str(output), hint="give -o another file")
+    if viz_stages is not None:
+        if viz_stages.exists() and not viz_stages.is_dir():
+            raise InputError("exists and is not a folder (--viz-stages writes a folder of pictures)", source=str(viz_stages))
+        if not writable_folder(viz_stages):
+            raise InputError("cannot write here: permission denied", source=str(viz_stages))
 
 
 @main.group(invoke_without_command=True)
@@ -319,6 +361,10 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
 
     if not result_json.is_file():
         raise InputError("no such file", source=str(result_json))
+    if output is not None:
+        if not (output.parent if str(output.parent) else Path(".")).is_dir():
+            raise InputError("output folder does not exist", source=str(output))
+        _check_targets(None, output, None, None)
     try:
         data = json.loads(result_json.read_text(encoding="utf-8"))
     except (ValueError, UnicodeDecodeError) as err:
@@ -379,10 +425,14 @@ def evaluate(ctx, meshes, osd, grippers, scenes, seed, held_out, tune_weights, n
     for folder in (meshes, osd):
         if folder is not None and not folder.exists():
             raise InputError("no such folder", source=str(folder))
+    import os
+
     for existing in (out_dir, *out_dir.parents):  # fail before the work, not after it
         if existing.exists():
             if not existing.is_dir():
                 raise InputError("exists and is not a folder", source=str(existing))
+            if not os.access(existing, os.W_OK | os.X_OK):
+                raise InputError("cannot write here: permission denied", source=str(out_dir))
             break
     quiet = ctx.find_root().obj.get("quiet")
     params = ev.EvalParams(n_scenes=scenes, seed=seed, held_out_fraction=held_out, baselines=not no_baselines, lift=lift)

@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, take_rows, voxel_representatives
 from .plane import signed_distance
 
-__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "hidden_by_others", "outside_view"]
+__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
 
 CLOSING_STROKE_M = 0.04  # a fingertip closes from this far outside its contact; the whole stroke must clear the table
 TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
@@ -72,6 +72,24 @@ def objects_clear(centres: np.ndarray, radius: float, obstacles: Obstacles, obje
         return np.ones(centres.shape[0], dtype=bool)
     foreign = (obstacles.owner[flat] != object_id).astype(np.float64)
     return np.bincount(rows, weights=foreign, minlength=centres.shape[0]) == 0
+
+
+def strokes_clear_of_others(ends: np.ndarray, outward: np.ndarray, radius: float, length: float, obstacles: Obstacles, object_id: int) -> np.ndarray:
+    """(K,) True where a tip sphere of ``radius`` moving from ``ends + length outward`` to each
+    of the (K, 3) ``ends`` (``outward`` (K, 3) unit vectors) sweeps no point of another object
+    (nor of no object): the capsule around each stroke holds none of them."""
+    if obstacles.tree is None or ends.shape[0] == 0:
+        return np.ones(ends.shape[0], dtype=bool)
+    rows, flat = _ball_hits(obstacles.tree, ends + 0.5 * length * outward, (0.5 * length + radius) * (1 - 1e-9))
+    foreign = obstacles.owner[flat] != object_id
+    rows, flat = rows[foreign], flat[foreign]
+    if flat.size == 0:
+        return np.ones(ends.shape[0], dtype=bool)
+    d = take_rows(obstacles.points, flat) - take_rows(ends, rows)
+    along = np.clip(np.einsum("ij,ij->i", d, take_rows(outward, rows)), 0.0, length)
+    off = d - along[:, None] * take_rows(outward, rows)
+    inside = np.einsum("ij,ij->i", off, off) < (radius * (1 - 1e-9)) ** 2
+    return np.bincount(rows[inside], minlength=ends.shape[0]) == 0
 
 
 def _ball_hits(tree: cKDTree, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -45,7 +45,15 @@ class GeoGraspError(ValueError):
         text = f"{source}: {message}" if source else message
         if hint:
             text = f"{text} (hint: {hint})"
-        super().__init__(text)
+        super().__init__(_one_line(text))
+
+
+def _one_line(text: str) -> str:
+    """The text with line breaks and other control characters (a file name may hold them)
+    escaped, so that the error stays on one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class InputError(GeoGraspError):

@@ -31,6 +31,33 @@ _FINGER_KEYS = {"name", "aperture_m"}
 _THUMB_KEYS = {"name"}
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (the safe loader keeps
+    the last silently)."""
+
+
+def _unique_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # an unhashable key: the constructor below says so
+            break
+        if duplicate:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def strict_yaml(text: str) -> Any:
+    """Parse YAML text like ``yaml.safe_load``, but a key given twice in a mapping is an error."""
+    return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 @dataclass(frozen=True)
 class FingerSpec:
     """One opposing finger: its name and aperture range (lo <= hi), metres along the major axis."""
@@ -136,13 +163,16 @@ def load_gripper(name_or_path: str | Path | dict | GripperSpec) -> GripperSpec:
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"cannot read: {err}", source=str(path)) from None
     try:
-        data = yaml.safe_load(raw)
+        data = strict_yaml(raw)
     except ValueError as err:  # e.g. an integer of more than 4300 digits
         raise ConfigError(f"not valid YAML: {str(err).splitlines()[0][:80]}", source=str(path)) from None
+    except RecursionError:
+        raise ConfigError("not valid YAML: nested too deeply", source=str(path)) from None
     except yaml.YAMLError as err:
         where = getattr(err, "problem_mark", None)
         line = f" at line {where.line + 1}" if where is not None else ""
-        raise ConfigError(f"not valid YAML{line}", source=str(path)) from None
+        what = f": {err.problem}" if str(getattr(err, "problem", "")).startswith("duplicate key") else ""
+        raise ConfigError(f"not valid YAML{line}{what}", source=str(path)) from None
     return gripper_from_dict(data, source=str(path))
 
 

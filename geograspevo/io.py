@@ -23,6 +23,7 @@ import yaml
 
 from ._o3d import o3d
 from .errors import ConfigError, GeometryError, InputError
+from .gripper import strict_yaml
 
 __all__ = ["Intrinsics", "Scene", "load_scene", "scene_from_depth", "load_intrinsics", "read_image", "depth_to_points", "check_points"]
 
@@ -32,6 +33,10 @@ CLOUD_SUFFIXES = {".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts", ".txt", ".
 IMAGE_SUFFIXES = {".png", ".tif", ".tiff"}
 MAX_PLAUSIBLE_M = 50.0  # a coordinate beyond this (in metres) means the file is not in metres
 MIN_PLAUSIBLE_DEPTH_M = 0.02  # a median depth below this (in metres) means a wrong depth unit
+
+FOCAL_PER_SIDE = (0.035, 100.0)
+MAX_IMAGE_PIXELS = 1 << 28  # a depth image larger than this (16k x 16k) is refused, not decoded  # plausible focal lengths, in pixels per pixel of the image's longer side
+HEADER_MAX_LINES = 1_000_000  # PLY and PCD headers: comment lines included
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,14 @@ class Intrinsics:
                 raise ConfigError(f"{key}: principal point must be finite")
         if self.width <= 0 or self.height <= 0:
             raise ConfigError(f"image size must be positive, got {self.width}x{self.height}")
+        side = max(self.width, self.height)
+        for key in ("fx", "fy"):  # a field of view between about 0.6 and 176 degrees
+            value = getattr(self, key)
+            if not FOCAL_PER_SIDE[0] * side <= value <= FOCAL_PER_SIDE[1] * side:
+                raise ConfigError(
+                    f"{key}: focal length {value:g} px is implausible for a {self.width}x{self.height} image "
+                    f"(expected {FOCAL_PER_SIDE[0] * side:g} to {FOCAL_PER_SIDE[1] * side:g} px)"
+                )
         if self.depth_unit_m is not None and not (np.isfinite(self.depth_unit_m) and self.depth_unit_m > 0):
             raise ConfigError(f"depth_unit_m must be positive, got {self.depth_unit_m}")
 
@@ -144,13 +157,18 @@ def _finite_rows(points: np.ndarray) -> np.ndarray:
     return np.isfinite(points).all(axis=1)
 
 
-def _check_scale(points: np.ndarray, source: str) -> None:
-    if points.size and np.abs(points).max() > MAX_PLAUSIBLE_M:
-        raise GeometryError(
-            f"coordinates up to {np.abs(points).max():.3g} are implausible in metres",
-            source=source,
-            hint="the file is probably in millimetres: convert it to metres (divide by 1000)",
+def _check_scale(points: np.ndarray, source: str, from_depth: bool = False) -> None:
+    """Refuse a cloud whose typical point lies more than ``MAX_PLAUSIBLE_M`` from the origin (the
+    median: a few stray far points in a metre cloud are the band-pass filter's to drop)."""
+    if not points.size:
+        return
+    typical = float(np.median(np.abs(points).max(axis=1)))
+    if typical > MAX_PLAUSIBLE_M:
+        hint = (
+            "check the depth unit (--depth-unit, the intrinsics' depth_unit_m; float depth is in metres) and the focal lengths"
+            if from_depth else "the file is probably in millimetres: convert it to metres (divide by 1000)"
         )
+        raise GeometryError(f"coordinates of typically {typical:.3g} are implausible in metres", source=source, hint=hint)
 
 
 def _estimate_intrinsics(points: np.ndarray, pixels: np.ndarray, width: int, height: int) -> Intrinsics | None:
@@ -179,7 +197,7 @@ def _pcd_header(path: Path) -> tuple[dict[str, list[str]], int]:
     header: dict[str, list[str]] = {}
     offset = 0
     with open(path, "rb") as fh:
-        for _ in range(10_000):  # a header may carry many comment lines
+        for _ in range(HEADER_MAX_LINES):  # a header may carry many comment lines
             line = fh.readline()
             if not line:
                 break
@@ -293,7 +311,8 @@ def _numpy_message(err: Exception) -> str:
 def _o3d_message(err: Exception) -> str:
     """An Open3D error's message without its colour codes and C++ source location."""
     text = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-    return re.sub(r"^\[Open3D Error\]\s*(\([^)]*\)\s*)?", "", text).strip()[:200]
+    text = re.sub(r"^\[Open3D Error\]\s*(\([^)]*\)\s*)?", "", text).strip()
+    return re.sub(r"^\)?\s*\S*/cpp/open3d/\S+:\d+:\s*", "", text)[:200]  # a C++ source location
 
 
 def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, tuple[int, int] | None]:
@@ -305,11 +324,22 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | N
     if mode == "ascii":
         points, colors, labels = _read_pcd_ascii(path, offset, fields, types, sizes, counts, n_declared)
     else:
+        need = n_declared * sum(sz * c for sz, c in zip(sizes, counts))
+        have = path.stat().st_size - offset
         if mode == "binary":
-            need = n_declared * sum(sz * c for sz, c in zip(sizes, counts))
-            have = path.stat().st_size - offset
             if have < need:
                 raise InputError(f"truncated PCD: header says {n_declared} points ({need} bytes), the file holds {have} data bytes", source=str(path))
+        else:  # binary_compressed: the compressed and the uncompressed size, then the LZF data
+            with open(path, "rb") as fh:
+                fh.seek(offset)
+                sizes_raw = fh.read(8)
+            if len(sizes_raw) < 8:
+                raise InputError("truncated PCD: no compressed data", source=str(path))
+            packed, unpacked = struct.unpack("<II", sizes_raw)
+            if unpacked != need:
+                raise InputError(f"corrupt PCD: header says {n_declared} points ({need} bytes), the compressed data holds {unpacked}", source=str(path))
+            if packed > have - 8:
+                raise InputError(f"truncated PCD: {have - 8} compressed bytes, the data says {packed}", source=str(path))
         try:
             cloud = o3d().t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
         except RuntimeError as err:
@@ -343,7 +373,7 @@ def _check_ply(path: Path) -> tuple[str, list, int]:
         if fh.readline().strip() != b"ply":
             raise InputError("not a PLY file (no 'ply' magic)", source=source)
         fmt, elements, current = None, [], None
-        for _ in range(10_000):
+        for _ in range(HEADER_MAX_LINES):
             line = fh.readline()
             if not line:
                 raise InputError("truncated PLY header (no end_header)", source=source)
@@ -366,8 +396,11 @@ def _check_ply(path: Path) -> tuple[str, list, int]:
                 if current is None:
                     raise InputError("PLY property before any element", source=source)
                 if len(words) >= 5 and words[1] == "list":
+                    if words[2] not in _PLY_SIZES or words[3] not in _PLY_SIZES:
+                        raise InputError(f"bad PLY property line: {line.strip()!r}", source=source)
                     current[3] = True
                     current[2].append(("list", words[4]))
+                    current.append(_PLY_SIZES[words[2]])  # the list's count field: at least this per element
                 elif len(words) == 3 and words[1] in _PLY_SIZES:
                     current[2].append((words[1], words[2]))
                 else:
@@ -384,10 +417,9 @@ def _check_ply(path: Path) -> tuple[str, list, int]:
                 raise InputError(f"truncated PLY: header says {vertex[1]} vertices, file has {lines} data lines", source=source)
         elif fmt in ("binary_little_endian", "binary_big_endian"):
             need = 0
-            for name, count, props, has_list in elements:
-                if has_list:
-                    break  # faces follow: their size is not known from the header
-                need += count * sum(_PLY_SIZES[t] for t, _ in props)
+            for name, count, props, has_list, *list_counts in elements:
+                # a list's items are not known from the header: its count field at least
+                need += count * (sum(_PLY_SIZES[t] for t, _ in props if t != "list") + sum(list_counts))
             have = path.stat().st_size - data_start
             if have < need:
                 raise InputError(f"truncated PLY: {have} data bytes, the header needs at least {need}", source=source)
@@ -401,13 +433,13 @@ def _read_ply_ascii(path: Path, elements: list, data_start: int) -> tuple[np.nda
     strictly (``inf`` and ``nan`` are values, dropped later like a PCD's invalid points); None
     when the vertex element has list properties or follows a list element (left to Open3D)."""
     skip = 0
-    for name, count, props, has_list in elements:
+    for name, count, props, has_list, *_ in elements:
         if name == "vertex":
             break
         if has_list:
             return None
         skip += count
-    _, n_vertex, props, has_list = next(e for e in elements if e[0] == "vertex")
+    _, n_vertex, props, has_list, *_ = next(e for e in elements if e[0] == "vertex")
     if has_list:
         return None
     names = [name for _, name in props]
@@ -478,6 +510,9 @@ def _read_text_cloud(path: Path) -> np.ndarray:
 
 def _load_npy(path: Path) -> np.ndarray:
     """An .npy array (no pickled objects), or an InputError naming the file."""
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise InputError("not an .npy file (no NUMPY magic)", source=str(path))
     try:
         return np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as err:
@@ -524,6 +559,8 @@ def _read_tiff(path: Path) -> np.ndarray:
             if typ not in sizes:
                 continue
             nbytes = sizes[typ] * n
+            if nbytes > len(raw):  # a count no file this size holds: do not build it
+                raise InputError(f"corrupt TIFF header: tag {tag} claims {n} values", source=str(path))
             blob = value[:nbytes] if nbytes <= 4 else raw[struct.unpack(bo + "I", value)[0] :][:nbytes]
             tags[tag] = list(struct.unpack(bo + codes[typ] * n, blob))
         width, height = tags[256][0], tags[257][0]
@@ -539,6 +576,8 @@ def _read_tiff(path: Path) -> np.ndarray:
         raise InputError(f"unsupported TIFF ({bits}-bit, format {fmt}, compression {compression})", source=str(path))
     dtype = np.dtype(bo + dtypes[(bits, fmt)])
     expected = width * height * spp * dtype.itemsize
+    if width * height > MAX_IMAGE_PIXELS or not 1 <= spp <= 4:
+        raise InputError(f"implausible TIFF size: {width}x{height} pixels, {spp} samples each", source=str(path))
     chunks = []
     for off, cnt in zip(offsets, counts):
         strip = raw[off : off + cnt]
@@ -546,7 +585,7 @@ def _read_tiff(path: Path) -> np.ndarray:
             strip = _packbits_decode(strip, expected)
         elif compression in (8, 32946):
             try:
-                strip = zlib.decompress(strip)
+                strip = zlib.decompressobj().decompress(strip, expected + 1)  # no more than the image holds
             except zlib.error:
                 raise InputError("corrupt Deflate data in TIFF", source=str(path)) from None
         chunks.append(strip)
@@ -610,7 +649,7 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
     height = data.get("height", data.get("image_height", data.get("img_height")))
     unit = data.get("depth_unit_m", data.get("depth_scale_m"))
     for key in ("fx", "fy", "cx", "cy", "width", "height", "depth_unit_m"):
-        if isinstance(data.get(key), bool):
+        if key in data and (isinstance(data[key], bool) or not isinstance(data[key], (int, float))):
             raise ConfigError(f"{key}: expected a number, got {data[key]!r}", source=source)
     if "intrinsic_matrix" in data:  # Open3D PinholeCameraIntrinsic: column-major 3x3
         k = np.asarray(data["intrinsic_matrix"], dtype=np.float64).reshape(3, 3).T
@@ -671,9 +710,11 @@ def load_intrinsics(source: str | Path | dict | Intrinsics) -> Intrinsics:
     _check_file(path, error=ConfigError)
     try:
         text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else strict_yaml(text)
     except (ValueError, yaml.YAMLError, UnicodeDecodeError) as err:
         raise ConfigError(f"cannot parse intrinsics: {str(err).splitlines()[0]}", source=str(path)) from None
+    except RecursionError:
+        raise ConfigError("cannot parse intrinsics: nested too deeply", source=str(path)) from None
     return _checked_intrinsics(data, str(path))
 
 
@@ -991,7 +1032,7 @@ def scene_from_depth(depth_m: np.ndarray, intrinsics: Intrinsics, image: np.ndar
             raise InputError(f"colour image must be (H, W, 3) like the depth {depth_m.shape[1]}x{depth_m.shape[0]}, got shape {image.shape}", source=path)
         image = np.ascontiguousarray(image[:, :, :3])
     points, pixels = depth_to_points(depth_m, intrinsics)
-    _check_scale(points, path)
+    _check_scale(points, path, from_depth=True)
     colors = image.reshape(-1, 3)[pixels] if image is not None else None
     h, w = np.shape(depth_m)
     return Scene(

@@ -22,7 +22,9 @@ def dumps(data: dict[str, Any]) -> str:
 def write_atomic(path: str | Path, payload: bytes | str) -> Path:
     """Write ``payload`` to ``path`` through a temporary file in the same folder and a rename.
 
-    Either the whole file appears or none: a crash or error leaves no partial output.
+    Either the whole file appears or none: a crash or error leaves no partial output. A symbolic
+    link is followed (its target is replaced, the link kept); a path that is neither a regular file
+    nor a folder (``/dev/null``, ``/dev/stdout``, a named pipe) is written into, not replaced.
 
     Raises
     ------
@@ -30,6 +32,16 @@ def write_atomic(path: str | Path, payload: bytes | str) -> Path:
         The folder does not exist or is not writable.
     """
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file() and not path.is_dir():  # a device or a pipe: no rename onto it
+        data = payload.encode("utf-8") if isinstance(payload, str) else payload
+        try:
+            with open(path, "wb") as fh:
+                fh.write(data)
+        except OSError as err:
+            raise InputError(f"cannot write: {err.strerror}", source=str(path)) from None
+        return path
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError("output folder does not exist", source=str(path))

@@ -14,7 +14,10 @@ import numpy as np
 
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
-from .collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, own_clear, own_points, table_clear, tip_centres
+from .collision import (
+    CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, own_clear, own_points,
+    strokes_clear_of_others, table_clear, tip_centres,
+)
 from .errors import ConfigError, GeometryError
 from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, with_outline
 from .filtering import band_pass
@@ -213,12 +216,34 @@ def _strokes_own_clear(positions: np.ndarray, features, radius: float) -> np.nda
     g, k, _ = positions.shape
     if g == 0:
         return np.ones(0, dtype=bool)
-    c = _closing_lines(positions)
-    outward = np.concatenate([-c[:, None, :], np.repeat(c[:, None, :], k - 1, axis=1)], axis=1).reshape(-1, 3)
+    centres, outward = _stroke_ends(positions, radius)
     own, own_tree = own_points(features.cloud, radius, features.cache)
     reach = CLOSING_STROKE_M / radius  # from the tip touching its contact back to where _stroke_starts starts it
-    centres = positions.reshape(-1, 3) + radius * outward  # the tip touching its contact
     return own_clear(centres, outward, radius, own, own_tree, reach).reshape(g, k).all(axis=1)
+
+
+def _stroke_ends(positions: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The (G K, 3) tip centres touching the contacts of G grasps ((G, K, 3), thumb first) at the
+    end of their closing strokes along each grasp's mean line, and the (G K, 3) unit directions
+    back along the strokes (:func:`_stroke_starts`)."""
+    k = positions.shape[1]
+    c = _closing_lines(positions)
+    outward = np.concatenate([-c[:, None, :], np.repeat(c[:, None, :], k - 1, axis=1)], axis=1).reshape(-1, 3)
+    return positions.reshape(-1, 3) + radius * outward, outward
+
+
+def _strokes_clear_of_others(ts, features, gripper: GripperSpec, params: DetectParams, plane, obstacles: Obstacles, object_id: int, level: bool) -> np.ndarray:
+    """(G,) whether every fingertip of each ranked tuple sweeps no point of another object over
+    its whole closing stroke (``CLOSING_STROKE_M``, :func:`collision.strokes_clear_of_others`),
+    rim contacts moved as :func:`_off_the_rim` moves them. The tip at its contact is already
+    clear (:func:`_tip_checks`); further out a neighbour touching the object, or a part of it
+    the view split off (a padlock's shackle behind its body), may stand in the tip's way."""
+    idx = np.c_[ts.thumb, ts.fingers]
+    positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
+    radius = 0.5 * gripper.tip_size_m
+    ends, outward = _stroke_ends(positions, radius)
+    clear = strokes_clear_of_others(ends, outward, radius, CLOSING_STROKE_M, obstacles, object_id)
+    return clear.reshape(idx.shape).all(axis=1)
 
 
 def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
@@ -327,7 +352,9 @@ def _side_reason(frame, side, side_index: int, stroke_reason: str, counts: dict[
 def _search_side(feats, frame, gripper, side_index, object_params, outline_side, params, plane, obstacles, object_id,
                  intrinsics, weights, tol, heights, rejected, side_masks, timer):
     """Candidates, fingertip checks and ranking with the thumb on one side of one frame:
-    ``(side, scores or None, stroke filter reason, tip-check counts)``; the counters of
+    ``(side, scores or None, stroke filter reason, tip-check counts, clear)``, where ``clear``
+    (or None: no other object, or ``keep_colliding``) says which of the scores' tuples sweep
+    no other object (:func:`_strokes_clear_of_others`); the counters of
     ``rejected`` (the pass's own dict) are incremented."""
     with timer("candidates"):
         side = side_candidates(feats, frame, gripper, side_index, object_params, outline_side)
@@ -342,13 +369,16 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
         rejected["opening"] += _opening_rejections(feats, side, gripper)
     with timer("ranking"):
         ts = rank_side(feats, side, gripper, weights, tol, params.object.closing_tilt_max_deg, heights)
-        stroke_reason = ""
+        stroke_reason, clear = "", None
         if ts is not None and not params.keep_colliding:
             # Normals estimated over a ball small against the object tell its sides' slope; over
             # one as wide as a banana's section they are smoothed over its top and do not.
             slopes = frame.width >= SLOPE_WIDTH_RADII * normal_radius(feats.leaf, params.object)
-            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, _levelled(gripper, side, feats.up), slopes)
-    return side, ts, stroke_reason, counts
+            level = _levelled(gripper, side, feats.up)
+            ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, level, slopes)
+            if ts is not None and obstacles is not None:
+                clear = _strokes_clear_of_others(ts, feats, gripper, params, plane, obstacles, object_id, level)
+    return side, ts, stroke_reason, counts, clear
 
 
 def grasp_object(
@@ -382,9 +412,10 @@ def grasp_object(
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
     reasons: list[str] = []
-    rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0}
+    rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0, "others": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
+    fallback = None  # (tuples, frame, sides, scores, features) of the first frame whose every tuple sweeps another object
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
     # The thumb near the grasping plane first (both sides); then the paper's whole neighbourhood
@@ -462,6 +493,7 @@ def grasp_object(
                 continue
         frame_sides, frame_scores, frame_reasons = [], [], []  # the debug view's: the first pass that has tuples
         tried = dict.fromkeys(rejected, 0)
+        blocked = []  # this frame's tuples whose strokes sweep another object: kept only if no frame has better
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
             heights = signed_distance(feats.points, plane) if plane is not None else None
@@ -475,7 +507,7 @@ def grasp_object(
             # that the grasps stay ordered by score and the best keeps its thumb in the band.
             ceiling = -max(item[1] for item in found) if found else np.inf
             for side_index in (0, 1):
-                side, ts, stroke_reason, counts = _search_side(
+                side, ts, stroke_reason, counts, clear = _search_side(
                     feats, frame, gripper, side_index, object_params, outline_side,
                     params, plane, obstacles, object_id, view, weights, tol, heights, tried, side_masks, timer,
                 )
@@ -484,19 +516,23 @@ def grasp_object(
                 if ts is None:
                     pass_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
                     continue
-                known_thumbs = {(item[2], item[3]) for item in found}  # a wider pass repeats the band's thumbs
+                known_thumbs = {(item[2], item[3]) for item in found + blocked}  # a wider pass repeats the band's thumbs
                 for g in range(ts.thumb.size):
                     if ts.score[g] <= ceiling and (side_index, int(ts.thumb[g])) not in known_thumbs:
-                        found.append((tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame))
+                        item = (tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame)
+                        (found if clear is None or clear[g] else blocked).append(item)
             if not any(t is not None for t in frame_scores):  # the debug view shows the first pass with tuples
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
         for key in rejected:
             rejected[key] += tried[key]
+        rejected["others"] += len(blocked)
         reasons.extend(frame_reasons)
         if used_frame is None or found:
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
             break
+        if blocked and fallback is None:
+            fallback = (blocked, frame, frame_sides, frame_scores, feats)
         if not bare and not moved:
             with timer("features"):
                 # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
@@ -512,6 +548,12 @@ def grasp_object(
                 return seen if seen is None or section_diameter(features, f) is None else None
 
             retry.append((observed, True, False))
+    if not found and fallback is not None:
+        # Every grasp's stroke sweeps another object (or a part of this one the view split
+        # off): the first frame's, as before the sweep was checked, rather than none.
+        found, used_frame, sides, scores, used_feats = fallback
+        rejected["others"] -= len(found)
+        log.debug("object %d: every grasp's fingertip stroke sweeps another object; kept the first frame's", object_id)
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
     features = used_feats if used_frame is not None else features

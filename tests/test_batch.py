@@ -141,6 +141,11 @@ def test_read_manifest_csv_and_jsonl(tmp_path):
         ("bad.jsonl", '["a.pcd"]\n', "expected a JSON object"),
         ("bad.jsonl", '{"path": 3}\n', "expected a path string"),
         ("bad.txt", "a.pcd\n", "unknown manifest type"),
+        ("bad.csv", "path,depth_unit_m\na.png,inf\n", "depth_unit_m must be a positive finite number"),
+        ("bad.jsonl", '{"path": "a.png", "depth_unit_m": true}\n', "depth_unit_m: expected a number, got True"),
+        ("bad.jsonl", "[" * 100_000 + "]" * 100_000 + "\n", "line 1: not JSON \\(nested too deeply\\)"),
+        ("bad.csv", "path\n" + "a" * 200_000 + "\n", "not a readable CSV manifest: field larger than field limit"),
+        ("bad.jsonl", '{"path": "a\\u0000b.pcd"}\n', "line 1: path: the path holds a NUL byte"),
     ],
 )
 def test_read_manifest_rejects_bad_rows(tmp_path, name, text, message):
@@ -485,6 +490,10 @@ def test_an_unreachable_scheduler_is_a_one_line_error(inputs, tmp_path, monkeypa
         main, ["batch", str(inputs), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
     )
     assert result.exit_code == 2 and "cannot connect to the Dask scheduler tcp://127.0.0.1:9" in result.output
+    assert not (tmp_path / "o").exists()  # nothing ran: no folder left behind
+    for address, message in (("no-such-host.invalid:8786", "unknown host"), ("tcp://127.0.0.1:99999", "Port out of range")):
+        result = CliRunner().invoke(main, ["batch", str(inputs), "-o", str(tmp_path / "o"), "--scheduler", address])
+        assert result.exit_code == 2 and message in result.output, result.output
 
 
 def test_workers_exit_when_the_batch_process_is_killed_alone(many_inputs, tmp_path):

@@ -9,6 +9,7 @@ from geograspevo.collision import (
     hidden_by_others,
     objects_clear,
     outside_view,
+    strokes_clear_of_others,
     table_clear,
     tip_centres,
 )
@@ -142,3 +143,27 @@ def test_own_clear_checks_as_long_a_stroke_as_asked():
     two = np.array([[r, 0.0, 0.0], [-r, 0.0, 0.0]])  # the same contact, tips closing from either side
     directions = np.array([x, -x])  # one direction per tip: the plate lies behind the first only
     np.testing.assert_array_equal(own_clear(two, directions, r, plate, cKDTree(plate), reach_radii=4.5), [False, True])
+
+
+def test_a_stroke_sweeping_another_objects_point_is_not_clear():
+    """A tip of radius 10 mm moving 40 mm along +x onto a contact at the origin (its centre from
+    (0.04, 0, 0) to the origin): a point of another object within the capsule blocks it, one
+    beyond either end or more than a radius off the line does not, nor a point of the object
+    itself."""
+    r, length = 0.01, 0.04
+    end, outward = np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]])
+
+    def clear(point, owner=1):
+        obstacles = Obstacles.build(None, np.array([point], dtype=float), np.array([owner]))
+        return bool(strokes_clear_of_others(end, outward, r, length, obstacles, object_id=0)[0])
+
+    assert not clear([0.02, 0.009, 0.0])  # mid-stroke, 9 mm off the line
+    assert not clear([0.048, 0.0, 0.0])  # in the sphere at the stroke's start
+    assert not clear([-0.009, 0.0, 0.0])  # in the sphere at its end
+    assert not clear([0.02, 0.0, 0.0], owner=-1)  # a point of no object is in the way too
+    assert clear([0.02, 0.011, 0.0])  # 11 mm off the line
+    assert clear([0.052, 0.0, 0.0]) and clear([-0.011, 0.0, 0.0])  # beyond either end
+    assert clear([0.02, 0.0, 0.0], owner=0)  # the object itself: own_clear's business
+    ends = np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]])
+    obstacles = Obstacles.build(None, np.array([[0.02, 0.1, 0.0]]), np.array([1]))
+    assert strokes_clear_of_others(ends, np.repeat(outward, 2, axis=0), r, length, obstacles, 0).tolist() == [True, False]

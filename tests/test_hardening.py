@@ -666,3 +666,73 @@ def test_a_truncated_jpeg_colour_image_is_one_line(tmp_path):
 def test_complex_points_are_refused(tmp_path):
     np.save(tmp_path / "c.npy", np.ones((10, 3)) * (0.5 + 1j))
     assert_one_line_error(run(["detect", tmp_path / "c.npy"]), "complex")
+
+
+def test_inputs_found_by_the_second_audit(tmp_path, cloud_file):
+    """Each case once slipped through (garbage accepted, an internal error, a blow-up, a misleading message)."""
+    sample = SAMPLES / "synthetic_tabletop"
+    intr = json.loads((sample / "intrinsics.json").read_text())
+    depth = ["detect", sample / "depth.png", "--intrinsics"]
+    # focal lengths no camera has; a number written as a string
+    (tmp_path / "huge.json").write_text(json.dumps({**intr, "fx": 1e308, "fy": 1e308}))
+    assert_one_line_error(run([*depth, tmp_path / "huge.json"]), "implausible for a")
+    (tmp_path / "str.json").write_text(json.dumps({**intr, "fx": str(intr["fx"])}))
+    assert_one_line_error(run([*depth, tmp_path / "str.json"]), "fx: expected a number")
+    # nesting deep enough to exhaust the parser's recursion
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert_one_line_error(run([*depth, tmp_path / "deep.json"]), "nested too deeply")
+    (tmp_path / "deep.yaml").write_text("[" * 100_000 + "]" * 100_000)
+    assert_one_line_error(run(["grippers", "validate", tmp_path / "deep.yaml"]), "nested too deeply")
+    # a key given twice
+    spec = yaml.safe_load((SAMPLES.parent / "grippers" / "paper-3f.yaml").read_text())
+    text = yaml.safe_dump(spec) + f"tip_size_mm: {spec['tip_size_mm'] + 5}\n"
+    (tmp_path / "dup.yaml").write_text(text)
+    assert_one_line_error(run(["grippers", "validate", tmp_path / "dup.yaml"]), "duplicate key 'tip_size_mm'")
+    # a binary PLY with faces before its vertices, cut short: its data shorter than its counts' least size
+    header = b"ply\nformat binary_little_endian 1.0\nelement face 1000\nproperty list uchar int vertex_indices\nelement vertex 1000\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    (tmp_path / "cut.ply").write_bytes(header + b"\x03" + b"\x00" * 12)
+    assert_one_line_error(run(["detect", tmp_path / "cut.ply"]), "truncated PLY")
+    # a TIFF tag claiming 2^31 values: refused at once, not built
+    tif = bytearray(b"II*\x00" + (8).to_bytes(4, "little") + (1).to_bytes(2, "little"))
+    tif += (273).to_bytes(2, "little") + (4).to_bytes(2, "little") + (2**31 - 1).to_bytes(4, "little") + (0).to_bytes(4, "little")
+    (tmp_path / "tags.tif").write_bytes(bytes(tif) + b"\x00" * 64)
+    assert_one_line_error(run(["detect", tmp_path / "tags.tif", "--intrinsics", sample / "intrinsics.json"]), "claims 2147483647 values")
+    # a text file named .npy; the output onto the input
+    (tmp_path / "text.npy").write_text("0 0 1\n")
+    assert_one_line_error(run(["detect", tmp_path / "text.npy"]), "no NUMPY magic")
+    before = cloud_file.read_bytes()
+    assert_one_line_error(run(["detect", cloud_file, "-o", cloud_file]), "would overwrite the input")
+    assert cloud_file.read_bytes() == before
+    # a metre cloud with one stray point 60 m away is a metre cloud
+    pts = np.load(cloud_file)
+    np.save(tmp_path / "stray.npy", np.vstack([pts, [[0.0, 0.0, 60.0]]]))
+    assert run(["-q", "detect", tmp_path / "stray.npy", "-o", tmp_path / "stray.json"]).exit_code == 0
+
+
+def test_no_picture_is_left_by_a_run_whose_result_cannot_be_written(tmp_path, cloud_file):
+    (tmp_path / "adir").mkdir()
+    result = run(["detect", cloud_file, "-o", tmp_path / "adir", "--viz", tmp_path / "p.png", "--viz-stages", tmp_path / "stages"])
+    assert_one_line_error(result, "output path is a directory")
+    assert not (tmp_path / "p.png").exists() and not (tmp_path / "stages").exists()
+
+
+def test_writing_onto_a_device_or_a_link_keeps_it(tmp_path, cloud_file):
+    """``-o /dev/null`` writes into the device (as root a rename would replace it with a file);
+    ``-o link`` replaces the link's target and keeps the link."""
+    from geograspevo.output import write_atomic
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    import threading
+
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    write_atomic(fifo, "{}\n")
+    reader.join(timeout=10)
+    assert got == [b"{}\n"] and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    target = tmp_path / "target.json"
+    target.write_text("old")
+    (tmp_path / "link.json").symlink_to(target)
+    assert run(["-q", "detect", cloud_file, "-o", tmp_path / "link.json"]).exit_code == 0
+    assert (tmp_path / "link.json").is_symlink() and json.loads(target.read_text())["schema_version"]

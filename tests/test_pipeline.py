@@ -675,3 +675,40 @@ def test_the_stroke_filter_drops_a_grasp_whose_stroke_meets_the_object_with_or_w
         open_ = SimpleNamespace(points=points, normals=normals, up=up, cloud=np.vstack([face(0.0), face(0.06)]), cache={})
         kept, reason = _stroke_filter(ts, open_, gripper, DetectParams(), plane, None, dict.fromkeys(rejected, 0))
         assert kept is ts and reason == "", plane
+
+
+@pytest.mark.parametrize("gripper_name", ["robotiq-2f-85", "barrett-bh8"])
+def test_a_grasp_whose_strokes_sweep_a_neighbour_gives_way_to_one_that_does_not(monkeypatch, gripper_name):
+    """A 60 x 75 mm box, 70 mm tall, is squeezed across its 60 mm (x) alone on the table. With a
+    wall 25 mm beyond each of its x faces (inside a 40 mm stroke) the hand closes across its
+    75 mm (y) instead; with walls on all four sides every stroke sweeps one, and the grasp is
+    the one found without the sweep check (rather than none), the tuples passed over counted
+    as ``others``."""
+    from test_cluster import _box, _view
+
+    import geograspevo.pipeline as pipeline_module
+
+    eye, table2cam = table_camera(60, 30, 0.7)
+    table, box = _box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), _box(-0.03, 0.03, -0.0375, 0.0375, 0.0, 0.07)
+    walls_x = [_box(0.055, 0.065, -0.05, 0.05, 0, 0.06), _box(-0.065, -0.055, -0.05, 0.05, 0, 0.06)]
+    walls_y = [_box(-0.05, 0.05, 0.0625, 0.0725, 0, 0.06), _box(-0.05, 0.05, -0.0725, -0.0625, 0, 0.06)]
+
+    def best(meshes):
+        points, truth, _ = _view(meshes, np.random.default_rng(0), azimuth_deg=30, elevation_deg=60, distance=0.7)
+        (obj,) = [o for o in detect(points, gripper_name, seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+        assert obj.status == "ok", obj.reason
+        c = np.array([g.position for g in obj.grasps[0].contacts]) @ table2cam + eye
+        line = c[1:].mean(axis=0) - c[0]
+        return obj, abs(line[0]) > abs(line[1])  # closing along x
+
+    alone, along_x = best([table, box])
+    assert along_x and alone.rejected["others"] == 0
+    walled, along_x = best([table, box, *walls_x])
+    assert not along_x and walled.rejected["others"] > 0
+    boxed_in, _ = best([table, box, *walls_x, *walls_y])
+    assert boxed_in.rejected["others"] > 0
+    monkeypatch.setattr(pipeline_module, "_strokes_clear_of_others", lambda ts, *a, **k: np.ones(ts.thumb.size, dtype=bool))
+    unchecked, along_x = best([table, box, *walls_x])
+    assert along_x  # without the check the walled grasp across x wins
+    unchecked, _ = best([table, box, *walls_x, *walls_y])
+    assert [c.position for c in unchecked.grasps[0].contacts] == [c.position for c in boxed_in.grasps[0].contacts]
