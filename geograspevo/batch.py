@@ -292,7 +292,7 @@ def _manifest_rows(path: Path) -> list[tuple[int, Any]]:
                 ]
         if suffix in (".jsonl", ".ndjson"):
             rows = []
-            with open(path, encoding="utf-8") as fh:
+            with open(path, encoding="utf-8-sig") as fh:
                 for number, line in enumerate(fh, 1):
                     if line.strip():
                         try:
@@ -705,8 +705,8 @@ class _LocalBackend:
 
 
 def _reachable(address: str) -> None:
-    """Raise ConfigError unless a TCP connection to a Dask scheduler ``address`` (``tcp://HOST:PORT``,
-    ``HOST:PORT`` or ``HOST``, port 8786 by default; ``tls://`` alike) opens within
+    """Raise ConfigError unless a TCP connection to a Dask scheduler ``address`` (``tcp://HOST:PORT``
+    or ``HOST:PORT``; ``tls://`` alike) opens within
     ``_CONNECT_TIMEOUT_S``: an unknown host, a bad port or a refused connection fail at once,
     with one line, instead of after the client's timeout. Other protocols are left to Dask."""
     import socket
@@ -718,11 +718,13 @@ def _reachable(address: str) -> None:
         return
     hint = "give the scheduler's address as tcp://HOST:PORT (`dask scheduler` prints it)"
     try:
-        host, port = parts.hostname, parts.port or 8786
+        host, port = parts.hostname, parts.port
     except ValueError as err:
         raise ConfigError(f"bad Dask scheduler address {address!r}: {err}", hint=hint) from None
     if not host or parts.path not in ("", "/"):
         raise ConfigError(f"bad Dask scheduler address {address!r}", hint=hint)
+    if not port:
+        raise ConfigError(f"bad Dask scheduler address {address!r}: no port", hint=hint)
     try:
         socket.create_connection((host, port), timeout=_CONNECT_TIMEOUT_S).close()
     except socket.gaierror:

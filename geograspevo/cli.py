@@ -231,7 +231,7 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
             from .errors import InputError
 
             raise InputError("output folder does not exist", source=str(target))
-    _check_targets(source, output, viz, viz_stages)
+    _check_targets([source, color, intrinsics], output, viz, viz_stages)
     scene = load_scene(source, color=color, intrinsics=intrinsics, depth_unit_m=depth_unit)
     result = run_detect(scene, spec, seed=seed, params=params)
     text = dumps(result.to_dict(timing=not no_timing))
@@ -252,13 +252,16 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
         else:
             click.echo(text, nl=False)
     except BaseException:  # no picture of a run whose result was not written
-        if viz_new:
-            viz.unlink(missing_ok=True)
-        if viz_stages is not None and viz_stages.is_dir():
-            for made in set(viz_stages.iterdir()) - stages_before:
-                made.unlink(missing_ok=True)
-            if stages_new:
-                viz_stages.rmdir()
+        try:
+            if viz_new:
+                viz.unlink(missing_ok=True)
+            if viz_stages is not None and viz_stages.is_dir():
+                for made in set(viz_stages.iterdir()) - stages_before:
+                    made.unlink(missing_ok=True)
+                if stages_new:
+                    viz_stages.rmdir()
+        except OSError:  # the error that stopped the run is the one to report
+            pass
         raise
     if not ctx.find_root().obj.get("quiet"):
         click.echo(_summary(result), err=True)
@@ -268,27 +271,45 @@ def _check_targets(source, output: Path | None, viz: Path | None, viz_stages: Pa
     """Refuse, before anything runs, output paths that cannot be written: a folder where a file
     goes, a folder that cannot be written into, the input itself."""
     import os
+    import tempfile
 
     from .errors import InputError
+    from .output import stream_fd
 
     def writable_folder(path: Path) -> bool:
+        """Whether a file can be created in ``path`` or, if it does not exist yet, in the
+        nearest folder above it (a probe file, created and removed: permission bits do not
+        tell for root, ACLs or network filesystems)."""
         probe = path
         while not probe.exists() and probe != probe.parent:
             probe = probe.parent
-        return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+        if not probe.is_dir():
+            return False
+        try:
+            fd, name = tempfile.mkstemp(prefix=".geograspevo-probe.", dir=probe)
+        except OSError:
+            return False
+        os.close(fd)
+        os.unlink(name)
+        return True
 
     for target in (output, viz):
-        if target is None:
+        if target is None or stream_fd(target) is not None:
             continue
         if target.is_dir():
             raise InputError("output path is a directory", source=str(target))
         if target.exists() and not target.is_file():
             continue  # a device or a pipe (/dev/null): written into
-        if not writable_folder(target.parent if str(target.parent) else Path(".")):
+        real = Path(os.path.realpath(target)) if target.is_symlink() else target
+        if not writable_folder(real.parent if str(real.parent) else Path(".")):
             raise InputError("cannot write here: permission denied", source=str(target))
-    if output is not None and isinstance(source, (str, Path)) and Path(source).is_file() and output.exists():
-        if os.path.samefile(output, source):
-            raise InputError("the output would overwrite the input", source=str(output), hint="give -o another file")
+    inputs = [Path(p) for p in (source if isinstance(source, (list, tuple)) else [source]) if isinstance(p, (str, Path))]
+    for target in (output, viz):
+        if target is None or not target.is_file():
+            continue
+        for given in inputs:
+            if given.is_file() and os.path.samefile(target, given):
+                raise InputError("the output would overwrite an input", source=str(target), hint="write it to another file")
     if viz_stages is not None:
         if viz_stages.exists() and not viz_stages.is_dir():
             raise InputError("exists and is not a folder (--viz-stages writes a folder of pictures)", source=str(viz_stages))

@@ -49,11 +49,17 @@ class GeoGraspError(ValueError):
 
 
 def _one_line(text: str) -> str:
-    """The text with line breaks and other control characters (a file name may hold them)
-    escaped, so that the error stays on one line."""
-    if text.isprintable():
+    """The text with control characters and line separators (a file name may hold them)
+    escaped, so that the error stays on one line; other characters (a no-break space) are kept."""
+    if not any(_breaks(c) for c in text):
         return text
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return "".join(repr(c)[1:-1] if _breaks(c) else c for c in text)
+
+
+def _breaks(c: str) -> bool:
+    """A C0 or C1 control character, or a Unicode line or paragraph separator."""
+    code = ord(c)
+    return code < 0x20 or 0x7F <= code < 0xA0 or code in (0x2028, 0x2029)
 
 
 class InputError(GeoGraspError):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import numbers
 import re
 import stat
 import struct
@@ -34,8 +35,8 @@ IMAGE_SUFFIXES = {".png", ".tif", ".tiff"}
 MAX_PLAUSIBLE_M = 50.0  # a coordinate beyond this (in metres) means the file is not in metres
 MIN_PLAUSIBLE_DEPTH_M = 0.02  # a median depth below this (in metres) means a wrong depth unit
 
-FOCAL_PER_SIDE = (0.035, 100.0)
-MAX_IMAGE_PIXELS = 1 << 28  # a depth image larger than this (16k x 16k) is refused, not decoded  # plausible focal lengths, in pixels per pixel of the image's longer side
+FOCAL_PER_SIDE = (0.035, 100.0)  # plausible focal lengths, px per px of the image's longer side (fields of view of about 0.6 to 172 degrees)
+MAX_IMAGE_PIXELS = 1 << 28  # a depth image larger than this (16k x 16k) is refused, not decoded
 HEADER_MAX_LINES = 1_000_000  # PLY and PCD headers: comment lines included
 
 
@@ -71,7 +72,7 @@ class Intrinsics:
         if self.width <= 0 or self.height <= 0:
             raise ConfigError(f"image size must be positive, got {self.width}x{self.height}")
         side = max(self.width, self.height)
-        for key in ("fx", "fy"):  # a field of view between about 0.6 and 176 degrees
+        for key in ("fx", "fy"):  # a field of view between about 0.6 and 172 degrees
             value = getattr(self, key)
             if not FOCAL_PER_SIDE[0] * side <= value <= FOCAL_PER_SIDE[1] * side:
                 raise ConfigError(
@@ -158,17 +159,20 @@ def _finite_rows(points: np.ndarray) -> np.ndarray:
 
 
 def _check_scale(points: np.ndarray, source: str, from_depth: bool = False) -> None:
-    """Refuse a cloud whose typical point lies more than ``MAX_PLAUSIBLE_M`` from the origin (the
-    median: a few stray far points in a metre cloud are the band-pass filter's to drop)."""
-    if not points.size:
+    """Refuse a cloud of which more than 5 % of the points lie more than ``MAX_PLAUSIBLE_M`` from
+    the origin along some axis (a few stray far points in a metre cloud are the band-pass
+    filter's to drop). Points at the origin (an organised cloud's invalid pixels) do not count."""
+    reach = np.abs(points).max(axis=1) if points.size else np.zeros(0)
+    reach = reach[np.isfinite(reach) & (reach > 0)]
+    if not reach.size:
         return
-    typical = float(np.median(np.abs(points).max(axis=1)))
+    typical = float(np.percentile(reach, 95))
     if typical > MAX_PLAUSIBLE_M:
         hint = (
             "check the depth unit (--depth-unit, the intrinsics' depth_unit_m; float depth is in metres) and the focal lengths"
             if from_depth else "the file is probably in millimetres: convert it to metres (divide by 1000)"
         )
-        raise GeometryError(f"coordinates of typically {typical:.3g} are implausible in metres", source=source, hint=hint)
+        raise GeometryError(f"coordinates up to {typical:.3g} (95 % of the points) are implausible in metres", source=source, hint=hint)
 
 
 def _estimate_intrinsics(points: np.ndarray, pixels: np.ndarray, width: int, height: int) -> Intrinsics | None:
@@ -578,17 +582,20 @@ def _read_tiff(path: Path) -> np.ndarray:
     expected = width * height * spp * dtype.itemsize
     if width * height > MAX_IMAGE_PIXELS or not 1 <= spp <= 4:
         raise InputError(f"implausible TIFF size: {width}x{height} pixels, {spp} samples each", source=str(path))
-    chunks = []
+    chunks, have = [], 0
     for off, cnt in zip(offsets, counts):
+        if have >= expected:  # the image is full: strips beyond it (or repeated ones) are not decoded
+            break
         strip = raw[off : off + cnt]
         if compression == 32773:
-            strip = _packbits_decode(strip, expected)
+            strip = _packbits_decode(strip, expected - have)
         elif compression in (8, 32946):
             try:
-                strip = zlib.decompressobj().decompress(strip, expected + 1)  # no more than the image holds
+                strip = zlib.decompressobj().decompress(strip, expected - have)  # no more than the image still needs
             except zlib.error:
                 raise InputError("corrupt Deflate data in TIFF", source=str(path)) from None
         chunks.append(strip)
+        have += len(strip)
     data = b"".join(chunks)
     if len(data) < expected:
         raise InputError(f"truncated TIFF: {len(data)} of {expected} bytes", source=str(path))
@@ -648,9 +655,12 @@ def _intrinsics_from_mapping(data: Any, source: str) -> Intrinsics:
     width = data.get("width", data.get("image_width", data.get("img_width")))
     height = data.get("height", data.get("image_height", data.get("img_height")))
     unit = data.get("depth_unit_m", data.get("depth_scale_m"))
-    for key in ("fx", "fy", "cx", "cy", "width", "height", "depth_unit_m"):
-        if key in data and (isinstance(data[key], bool) or not isinstance(data[key], (int, float))):
-            raise ConfigError(f"{key}: expected a number, got {data[key]!r}", source=source)
+    scalars = ("fx", "fy", "cx", "cy", "x_offset", "y_offset", "ppx", "ppy", "width", "height",
+               "image_width", "image_height", "img_width", "img_height", "depth_unit_m", "depth_scale_m")
+    for key in scalars:
+        value = data.get(key)
+        if value is not None and (isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}", source=source)
     if "intrinsic_matrix" in data:  # Open3D PinholeCameraIntrinsic: column-major 3x3
         k = np.asarray(data["intrinsic_matrix"], dtype=np.float64).reshape(3, 3).T
     elif "camera_matrix" in data:  # ROS camera_info YAML (camera_calibration_parsers)
@@ -710,12 +720,22 @@ def load_intrinsics(source: str | Path | dict | Intrinsics) -> Intrinsics:
     _check_file(path, error=ConfigError)
     try:
         text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix.lower() == ".json" else strict_yaml(text)
+        data = json.loads(text, object_pairs_hook=_unique_keys) if path.suffix.lower() == ".json" else strict_yaml(text)
     except (ValueError, yaml.YAMLError, UnicodeDecodeError) as err:
         raise ConfigError(f"cannot parse intrinsics: {str(err).splitlines()[0]}", source=str(path)) from None
     except RecursionError:
         raise ConfigError("cannot parse intrinsics: nested too deeply", source=str(path)) from None
     return _checked_intrinsics(data, str(path))
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object's dict, or ValueError for a key given twice (json keeps the last silently)."""
+    data = {}
+    for key, value in pairs:
+        if key in data:
+            raise ValueError(f"duplicate key {key!r}")
+        data[key] = value
+    return data
 
 
 def _checked_intrinsics(data: Any, source: str) -> Intrinsics:

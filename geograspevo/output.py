@@ -19,35 +19,60 @@ def dumps(data: dict[str, Any]) -> str:
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
+_STREAMS = {"/dev/stdout": 1, "/dev/stderr": 2}
+
+
+def stream_fd(path: str | Path) -> int | None:
+    """The file descriptor a path names in this process (``/dev/stdout``, ``/dev/stderr``,
+    ``/dev/fd/N``, ``/proc/self/fd/N``), or None."""
+    text = str(path)
+    if text in _STREAMS:
+        return _STREAMS[text]
+    for prefix in ("/dev/fd/", "/proc/self/fd/"):
+        if text.startswith(prefix) and text[len(prefix):].isdigit():
+            return int(text[len(prefix):])
+    return None
+
+
 def write_atomic(path: str | Path, payload: bytes | str) -> Path:
     """Write ``payload`` to ``path`` through a temporary file in the same folder and a rename.
 
     Either the whole file appears or none: a crash or error leaves no partial output. A symbolic
-    link is followed (its target is replaced, the link kept); a path that is neither a regular file
-    nor a folder (``/dev/null``, ``/dev/stdout``, a named pipe) is written into, not replaced.
+    link is followed (its target is replaced, the link kept). The process's own streams
+    (``/dev/stdout``, ``/dev/stderr``, ``/dev/fd/N``) are written to as they are, redirected or
+    not; a path that is neither a regular file nor a folder (``/dev/null``, a named pipe) is
+    written into, not replaced.
 
     Raises
     ------
     InputError
         The folder does not exist or is not writable.
     """
-    path = Path(path)
-    if path.is_symlink():
-        path = Path(os.path.realpath(path))
-    if path.exists() and not path.is_file() and not path.is_dir():  # a device or a pipe: no rename onto it
-        data = payload.encode("utf-8") if isinstance(payload, str) else payload
+    given = path = Path(path)
+    data = payload.encode("utf-8") if isinstance(payload, str) else payload
+    fd = stream_fd(given)
+    if fd is not None:
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+        except OSError as err:
+            raise InputError(f"cannot write: {err.strerror}", source=str(given)) from None
+        return given
+    if path.exists() and not path.is_file() and not path.is_dir():  # a device or a pipe (links followed): no rename onto it
         try:
             with open(path, "wb") as fh:
                 fh.write(data)
         except OSError as err:
-            raise InputError(f"cannot write: {err.strerror}", source=str(path)) from None
-        return path
+            raise InputError(f"cannot write: {err.strerror}", source=str(given)) from None
+        return given
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError("output folder does not exist", source=str(path))
     if path.is_dir():
         raise InputError("output path is a directory", source=str(path))
-    data = payload.encode("utf-8") if isinstance(payload, str) else payload
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as err:

@@ -76,6 +76,11 @@ def _nms(positions: list[np.ndarray], radius: float, k: int) -> list[int]:
     return kept
 
 
+def _enough(items: list[tuple], features, gripper: GripperSpec, pool: int) -> bool:
+    """Whether the found tuples give ``pool`` distinct grasps (non-maximum suppressed)."""
+    return len(_nms(_positions(features, sorted(items, key=_order)), gripper.tip_size_m, pool)) >= pool
+
+
 def _order(item: tuple) -> tuple:
     """Sort key of a found tuple ``(tier, -score, side, thumb, g, scores, side, frame)``: the
     thumb band's tuples first, then by score; ties by side, thumb and index (deterministic)."""
@@ -240,10 +245,15 @@ def _strokes_clear_of_others(ts, features, gripper: GripperSpec, params: DetectP
     the view split off (a padlock's shackle behind its body), may stand in the tip's way."""
     idx = np.c_[ts.thumb, ts.fingers]
     positions, _ = _off_the_rim(features.points[idx], features.normals[idx], features.up, params.object.rim_drop_m, plane, gripper.tip_size_m, level)
-    radius = 0.5 * gripper.tip_size_m
+    return _contacts_clear_of_others(positions, 0.5 * gripper.tip_size_m, obstacles, object_id)
+
+
+def _contacts_clear_of_others(positions: np.ndarray, radius: float, obstacles: Obstacles, object_id: int) -> np.ndarray:
+    """(G,) whether the strokes onto the (G, K, 3) contacts of G grasps (thumb first) sweep no
+    point of another object (:func:`_strokes_clear_of_others`)."""
     ends, outward = _stroke_ends(positions, radius)
     clear = strokes_clear_of_others(ends, outward, radius, CLOSING_STROKE_M, obstacles, object_id)
-    return clear.reshape(idx.shape).all(axis=1)
+    return clear.reshape(positions.shape[:2]).all(axis=1)
 
 
 def _levelled(gripper: GripperSpec, side, up: np.ndarray) -> bool:
@@ -378,6 +388,7 @@ def _search_side(feats, frame, gripper, side_index, object_params, outline_side,
             ts, stroke_reason = _stroke_filter(ts, feats, gripper, params, plane, intrinsics, rejected, obstacles, object_id, level, slopes)
             if ts is not None and obstacles is not None:
                 clear = _strokes_clear_of_others(ts, feats, gripper, params, plane, obstacles, object_id, level)
+                rejected["others"] += int((~clear).sum())
     return side, ts, stroke_reason, counts, clear
 
 
@@ -493,19 +504,23 @@ def grasp_object(
                 continue
         frame_sides, frame_scores, frame_reasons = [], [], []  # the debug view's: the first pass that has tuples
         tried = dict.fromkeys(rejected, 0)
-        blocked = []  # this frame's tuples whose strokes sweep another object: kept only if no frame has better
+        # The frame's tuples as the search keeps them without the sweep past other objects
+        # (``found`` holds those that clear them): the grasps of the object when no frame has a clear one.
+        legacy, legacy_open = [], True
         with timer("candidates"):
             feats, outline_side = with_outline(features, frame, params.object)
             heights = signed_distance(feats.points, plane) if plane is not None else None
         for tier, band in enumerate(bands):
-            if found and len(_nms(_positions(feats, sorted(found, key=_order)), gripper.tip_size_m, pool)) >= pool:
+            if found and _enough(found, feats, gripper, pool):
                 break
+            legacy_open = legacy_open and not (legacy and _enough(legacy, feats, gripper, pool))
             object_params = dataclasses.replace(params.object, thumb_band_m=band)
             tried = dict.fromkeys(rejected, 0)
             pass_sides, pass_scores, pass_reasons = [], [], []
             # The wider pass only adds alternatives that score no higher than the band's, so
             # that the grasps stay ordered by score and the best keeps its thumb in the band.
             ceiling = -max(item[1] for item in found) if found else np.inf
+            legacy_ceiling = -max(item[1] for item in legacy) if legacy else np.inf
             for side_index in (0, 1):
                 side, ts, stroke_reason, counts, clear = _search_side(
                     feats, frame, gripper, side_index, object_params, outline_side,
@@ -516,23 +531,26 @@ def grasp_object(
                 if ts is None:
                     pass_reasons.append(_side_reason(frame, side, side_index, stroke_reason, counts))
                     continue
-                known_thumbs = {(item[2], item[3]) for item in found + blocked}  # a wider pass repeats the band's thumbs
+                known_thumbs = {(item[2], item[3]) for item in found}  # a wider pass repeats the band's thumbs
+                legacy_thumbs = {(item[2], item[3]) for item in legacy}
                 for g in range(ts.thumb.size):
-                    if ts.score[g] <= ceiling and (side_index, int(ts.thumb[g])) not in known_thumbs:
-                        item = (tier, -float(ts.score[g]), side_index, int(ts.thumb[g]), g, ts, side, frame)
-                        (found if clear is None or clear[g] else blocked).append(item)
+                    key, score = (side_index, int(ts.thumb[g])), float(ts.score[g])
+                    item = (tier, -score, side_index, key[1], g, ts, side, frame)
+                    if legacy_open and score <= legacy_ceiling and key not in legacy_thumbs:
+                        legacy.append(item)
+                    if (clear is None or clear[g]) and score <= ceiling and key not in known_thumbs:
+                        found.append(item)
             if not any(t is not None for t in frame_scores):  # the debug view shows the first pass with tuples
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
         for key in rejected:
             rejected[key] += tried[key]
-        rejected["others"] += len(blocked)
         reasons.extend(frame_reasons)
         if used_frame is None or found:
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
             break
-        if blocked and fallback is None:
-            fallback = (blocked, frame, frame_sides, frame_scores, feats)
+        if legacy and fallback is None:
+            fallback = (legacy, frame, frame_sides, frame_scores, feats, dict(rejected))
         if not bare and not moved:
             with timer("features"):
                 # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
@@ -550,9 +568,9 @@ def grasp_object(
             retry.append((observed, True, False))
     if not found and fallback is not None:
         # Every grasp's stroke sweeps another object (or a part of this one the view split
-        # off): the first frame's, as before the sweep was checked, rather than none.
-        found, used_frame, sides, scores, used_feats = fallback
-        rejected["others"] -= len(found)
+        # off): the first frame's, as the search keeps them without the sweep, rather than none.
+        found, used_frame, sides, scores, used_feats, rejected = fallback
+        fallback = None
         log.debug("object %d: every grasp's fingertip stroke sweeps another object; kept the first frame's", object_id)
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
@@ -572,9 +590,7 @@ def grasp_object(
         if skipped_cut:
             reason += "; the object is cut by the image border, so its other frames that are not round (closing along it, where its extent is unknown) were not tried"
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
-    found.sort(key=_order)
     names = [gripper.thumb_name] + [f.name for f in gripper.fingers]
-    kept = _nms(_positions(features, found), gripper.tip_size_m, pool)
     quality_params = QualityParams(
         friction=_friction(params, gripper),
         contact_model=params.contact_model,
@@ -583,27 +599,14 @@ def grasp_object(
     lam = torque_scale(cloud, features.centroid)
     total_weight = sum(weights.as_tuple())
     candidates = []
-    with timer("quality"):
-        for i in kept:
-            _, neg_score, side_index, thumb, g, ts, side, frame = found[i]
-            idx = np.r_[thumb, ts.fingers[g]]
-            nrm = features.normals[idx]
-            pos, moved = _off_the_rim(features.points[idx], nrm, up_vec, params.object.rim_drop_m, plane, gripper.tip_size_m, _levelled(gripper, side, up_vec))
-            pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)
-            if pose.approach @ up_vec > 1e-6:
-                rejected["approach"] += 1
-                continue
-            collision_free = True
-            if params.keep_colliding:
-                masks = side_masks[id(side)]
-                sets = [side.thumb, *side.fingers]
-                collision_free = all(bool(m[np.searchsorted(s_, v)]) for m, s_, v in zip(masks, sets, idx))
-                if plane is not None:
-                    collision_free = collision_free and bool(_strokes_clear(pos[None], plane, 0.5 * gripper.tip_size_m)[0])
-            quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
-            observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
-            observed &= moved <= OBSERVED_GAP_M  # moved further down an unseen side: not an observed point
-            candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
+    while True:  # the clear tuples; if none survives the approach check, the fallback's
+        candidates = _candidates(found, features, gripper, params, plane, obstacles, object_id, side_masks, rejected, up_vec, lam, quality_params, timer)
+        if candidates or fallback is None:
+            break
+        found, used_frame, sides, scores, used_feats, rejected = fallback
+        fallback, features = None, used_feats
+        debug = ObjectDebug(features=used_feats, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
+        common["debug"] = debug
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
         candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))
     grasps = []
@@ -627,6 +630,45 @@ def grasp_object(
     if not grasps:
         return ObjectResult(status="no_grasp", reason="every grasp would approach from under the table", grasps=(), rejected=rejected, **common)
     return ObjectResult(status="ok", reason="", grasps=tuple(grasps), rejected=rejected, **common)
+
+
+def _candidates(found, features, gripper: GripperSpec, params: DetectParams, plane, obstacles, object_id: int, side_masks: dict,
+                rejected: dict, up_vec: np.ndarray, lam: float, quality_params, timer) -> list[tuple]:
+    """The grasps of the found tuples, best first and non-maximum suppressed: contacts moved off
+    rims, pose, the ``collision_free`` flag and quality. A tuple whose hand would approach from
+    under the table is dropped (``rejected["approach"]``). ``collision_free`` is false for a
+    grasp whose fingertips fail a check that ``--keep-colliding`` let through, or whose strokes
+    sweep another object's points (kept only when no grasp of the object clears them)."""
+    from .quality import grasp_quality
+
+    found = sorted(found, key=_order)
+    kept = _nms(_positions(features, found), gripper.tip_size_m, params.top_k * (4 if params.sort_by == "epsilon" else 1))
+    radius = 0.5 * gripper.tip_size_m
+    candidates = []
+    with timer("quality"):
+        for i in kept:
+            _, neg_score, side_index, thumb, g, ts, side, frame = found[i]
+            idx = np.r_[thumb, ts.fingers[g]]
+            nrm = features.normals[idx]
+            pos, moved = _off_the_rim(features.points[idx], nrm, up_vec, params.object.rim_drop_m, plane, gripper.tip_size_m, _levelled(gripper, side, up_vec))
+            pose = hand_pose(pos, frame.approach, up_vec, params.pose_convention)
+            if pose.approach @ up_vec > 1e-6:
+                rejected["approach"] += 1
+                continue
+            collision_free = True
+            if params.keep_colliding:
+                masks = side_masks[id(side)]
+                sets = [side.thumb, *side.fingers]
+                collision_free = all(bool(m[np.searchsorted(s_, v)]) for m, s_, v in zip(masks, sets, idx))
+                if plane is not None:
+                    collision_free = collision_free and bool(_strokes_clear(pos[None], plane, radius)[0])
+            quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
+            observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
+            observed &= moved <= OBSERVED_GAP_M  # moved further down an unseen side: not an observed point
+            if obstacles is not None:  # a stroke past a neighbour: only in a fallback, or with --keep-colliding
+                collision_free = collision_free and bool(_contacts_clear_of_others(pos[None], radius, obstacles, object_id)[0])
+            candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
+    return candidates
 
 
 _SEEN_THROUGH_INSET_M = 0.02  # a line of sight must cross the table this far inside its outline

@@ -491,7 +491,7 @@ def test_an_unreachable_scheduler_is_a_one_line_error(inputs, tmp_path, monkeypa
     )
     assert result.exit_code == 2 and "cannot connect to the Dask scheduler tcp://127.0.0.1:9" in result.output
     assert not (tmp_path / "o").exists()  # nothing ran: no folder left behind
-    for address, message in (("no-such-host.invalid:8786", "unknown host"), ("tcp://127.0.0.1:99999", "Port out of range")):
+    for address, message in (("no-such-host.invalid:8786", "unknown host"), ("tcp://127.0.0.1:99999", "Port out of range"), ("notaurl", "no port")):
         result = CliRunner().invoke(main, ["batch", str(inputs), "-o", str(tmp_path / "o"), "--scheduler", address])
         assert result.exit_code == 2 and message in result.output, result.output
 

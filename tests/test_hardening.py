@@ -701,7 +701,7 @@ def test_inputs_found_by_the_second_audit(tmp_path, cloud_file):
     (tmp_path / "text.npy").write_text("0 0 1\n")
     assert_one_line_error(run(["detect", tmp_path / "text.npy"]), "no NUMPY magic")
     before = cloud_file.read_bytes()
-    assert_one_line_error(run(["detect", cloud_file, "-o", cloud_file]), "would overwrite the input")
+    assert_one_line_error(run(["detect", cloud_file, "-o", cloud_file]), "would overwrite an input")
     assert cloud_file.read_bytes() == before
     # a metre cloud with one stray point 60 m away is a metre cloud
     pts = np.load(cloud_file)
@@ -736,3 +736,33 @@ def test_writing_onto_a_device_or_a_link_keeps_it(tmp_path, cloud_file):
     (tmp_path / "link.json").symlink_to(target)
     assert run(["-q", "detect", cloud_file, "-o", tmp_path / "link.json"]).exit_code == 0
     assert (tmp_path / "link.json").is_symlink() and json.loads(target.read_text())["schema_version"]
+
+
+def test_valid_input_the_second_audit_must_not_refuse(tmp_path, cloud_file):
+    """YAML merge keys and YAML 1.2 floats (1e-3), numpy numbers in an intrinsics dict, a
+    millimetre cloud centred on the origin still refused, a redirected -o /dev/stdout."""
+    import subprocess
+    import sys
+
+    from geograspevo.gripper import strict_yaml
+    from geograspevo.io import load_intrinsics
+
+    assert strict_yaml("a: &a {x: 1}\nb:\n  <<: *a\n  y: 6e2\n") == {"a": {"x": 1}, "b": {"x": 1, "y": 600.0}}
+    sample = SAMPLES / "synthetic_tabletop"
+    intr = json.loads((sample / "intrinsics.json").read_text())
+    assert load_intrinsics({**intr, "fx": np.float32(intr["fx"]), "width": np.int64(intr["width"])}).fx == pytest.approx(intr["fx"])
+    (tmp_path / "cam.yaml").write_text(yaml.safe_dump({**intr, "depth_unit_m": None}).replace("null", "1e-3"))
+    assert load_intrinsics(tmp_path / "cam.yaml").depth_unit_m == 0.001
+    # an object-centred cloud in millimetres (a 70 x 140 mm cylinder): refused
+    a = np.random.default_rng(0).uniform(0, 2 * np.pi, 4000)
+    z = np.random.default_rng(1).uniform(-70, 70, 4000)
+    np.save(tmp_path / "mm.npy", np.c_[35 * np.cos(a), 35 * np.sin(a), z])
+    assert_one_line_error(run(["detect", tmp_path / "mm.npy"]), "implausible in metres")
+    # -o /dev/stdout with stdout redirected to a file: the file gets the JSON, and stays a file
+    log = tmp_path / "log.txt"
+    log.write_text("before\n")
+    with open(log, "a") as fh:
+        done = subprocess.run([sys.executable, "-m", "geograspevo.cli", "-q", "detect", str(cloud_file), "-o", "/dev/stdout"], stdout=fh, timeout=600)
+    assert done.returncode == 0
+    text = log.read_text()
+    assert text.startswith("before\n") and json.loads(text[len("before\n"):])["schema_version"]

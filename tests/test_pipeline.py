@@ -705,10 +705,15 @@ def test_a_grasp_whose_strokes_sweep_a_neighbour_gives_way_to_one_that_does_not(
     assert along_x and alone.rejected["others"] == 0
     walled, along_x = best([table, box, *walls_x])
     assert not along_x and walled.rejected["others"] > 0
+    assert all(g.collision_free for g in walled.grasps)
     boxed_in, _ = best([table, box, *walls_x, *walls_y])
     assert boxed_in.rejected["others"] > 0
+    assert not any(g.collision_free for g in boxed_in.grasps)  # kept, but marked
     monkeypatch.setattr(pipeline_module, "_strokes_clear_of_others", lambda ts, *a, **k: np.ones(ts.thumb.size, dtype=bool))
+    monkeypatch.setattr(pipeline_module, "_contacts_clear_of_others", lambda positions, *a, **k: np.ones(positions.shape[0], dtype=bool))
     unchecked, along_x = best([table, box, *walls_x])
     assert along_x  # without the check the walled grasp across x wins
     unchecked, _ = best([table, box, *walls_x, *walls_y])
-    assert [c.position for c in unchecked.grasps[0].contacts] == [c.position for c in boxed_in.grasps[0].contacts]
+    # the fallback is the search without the sweep: every grasp, in order, and every count
+    assert [[c.position for c in g.contacts] for g in unchecked.grasps] == [[c.position for c in g.contacts] for g in boxed_in.grasps]
+    assert {**boxed_in.rejected, "others": 0} == unchecked.rejected
