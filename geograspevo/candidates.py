@@ -131,11 +131,18 @@ def side_candidates(
             chosen = np.sort(chosen[np.argsort(d, kind="stable")[: params.max_candidates]])
         if chosen.size == 0 and not reason:
             extent = np.ptp(base_along) if base_along.size else 0.0
-            reason = (
-                f"no candidate for finger {finger.name!r}: its aperture "
-                f"[{finger.aperture_lo:g}, {finger.aperture_hi:g}] m along the object's axis falls outside "
-                f"the object (extent {extent:.3f} m on the fingers' side): object too small for this gripper"
-            )
+            if base_along.size and base_along.min() < lo and base_along.max() > hi:  # points on both sides of the range
+                reason = (
+                    f"no candidate for finger {finger.name!r}: the object's far side has no observed point in its "
+                    f"aperture [{finger.aperture_lo:g}, {finger.aperture_hi:g}] m along the object's axis "
+                    f"(a gap in the view or a hole in the object; extent {extent:.3f} m on the fingers' side)"
+                )
+            else:
+                reason = (
+                    f"no candidate for finger {finger.name!r}: its aperture "
+                    f"[{finger.aperture_lo:g}, {finger.aperture_hi:g}] m along the object's axis falls outside "
+                    f"the object (extent {extent:.3f} m on the fingers' side): object too small for this gripper"
+                )
         fingers.append(chosen)
     if thumb.size == 0:
         reason = "no thumb candidate on this side"

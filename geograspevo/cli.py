@@ -155,8 +155,8 @@ def _summary(result) -> str:
             g = obj.grasps[0]
             thumb = ", ".join(f"{x:+.3f}" for x in g.contacts[0].position)
             lines.append(
-                f"  object {obj.id}: {obj.n_points} points, best score {g.score:.3f} "
-                f"(of {len(obj.grasps)}), width {g.width_m:.3f} m, thumb at ({thumb}) m"
+                f"  object {obj.id}: {obj.n_points} points, {len(obj.grasps)} grasp(s), best score {g.score:.3f}, "
+                f"width {g.width_m:.3f} m, thumb at ({thumb}) m"
             )
         else:
             lines.append(f"  object {obj.id}: {obj.n_points} points, no grasp: {obj.reason}")

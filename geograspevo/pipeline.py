@@ -585,8 +585,7 @@ def grasp_object(
     )
     if not found:
         log.debug("object %d: no grasp; every frame's reason: %s", object_id, "; ".join(reasons))
-        decisive = [r for r in reasons if "too small" in r or "too low" in r or "exceeds" in r or SLOPE_REASON in r]
-        reason = (decisive or reasons or ["no grasp hypothesis"])[0]
+        reason = _no_grasp_reason(reasons)
         if skipped_cut:
             reason += "; the object is cut by the image border, so its other frames that are not round (closing along it, where its extent is unknown) were not tried"
         return ObjectResult(status="no_grasp", reason=reason, grasps=(), rejected=rejected, **common)
@@ -630,6 +629,16 @@ def grasp_object(
     if not grasps:
         return ObjectResult(status="no_grasp", reason="every grasp would approach from under the table", grasps=(), rejected=rejected, **common)
     return ObjectResult(status="ok", reason="", grasps=tuple(grasps), rejected=rejected, **common)
+
+
+def _no_grasp_reason(reasons: list[str]) -> str:
+    """The reason an object without a grasp reports, of every frame's: what rules the object out
+    for this hand first (a finger's aperture beyond it, too low, sides too steep); then why a frame
+    that fits the opening failed (the fingertips' checks, no feasible tuple); a frame too wide or
+    too thin only when every frame is."""
+    decisive = [r for r in reasons if "too small" in r or "too low" in r or SLOPE_REASON in r]
+    fitting = [r for r in reasons if "exceeds" not in r and "too thin" not in r]
+    return (decisive or fitting or reasons or ["no grasp hypothesis"])[0]
 
 
 def _candidates(found, features, gripper: GripperSpec, params: DetectParams, plane, obstacles, object_id: int, side_masks: dict,

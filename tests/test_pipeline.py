@@ -717,3 +717,57 @@ def test_a_grasp_whose_strokes_sweep_a_neighbour_gives_way_to_one_that_does_not(
     # the fallback is the search without the sweep: every grasp, in order, and every count
     assert [[c.position for c in g.contacts] for g in unchecked.grasps] == [[c.position for c in g.contacts] for g in boxed_in.grasps]
     assert {**boxed_in.rejected, "others": 0} == unchecked.rejected
+
+
+def test_an_object_without_a_grasp_reports_why_its_fitting_frame_failed():
+    """A frame too wide for the opening does not hide why the frame that fits failed; it is the
+    reason only when every frame is too wide or too thin. A finger beyond the object comes first."""
+    from geograspevo.pipeline import _no_grasp_reason
+
+    wide = "secondary width 0.195 m exceeds the gripper's max opening 0.085 m"
+    thin = "primary width 4.5 mm: the object is too thin to grasp"
+    hit = "primary: every candidate's fingertip would hit the table"
+    small = "no candidate for finger 'f1': its aperture [0.03, 0.04] m along the object's axis falls outside the object (extent 0.020 m on the fingers' side): object too small for this gripper"
+    assert _no_grasp_reason([wide, hit]) == hit
+    assert _no_grasp_reason([hit, wide]) == hit
+    assert _no_grasp_reason([thin, wide]) == thin and _no_grasp_reason([wide, thin]) == wide
+    assert _no_grasp_reason([wide, hit, small]) == small
+    assert _no_grasp_reason([]) == "no grasp hypothesis"
+
+
+def test_a_gap_on_the_far_side_is_not_reported_as_an_object_too_small():
+    """A finger's aperture range holds no far-side point although the far side reaches beyond the
+    range on both sides: a gap in the view, not an object too small; without the far side's
+    points beyond the range, too small."""
+    from types import SimpleNamespace
+
+    from scipy.spatial import cKDTree
+
+    from geograspevo.candidates import side_candidates
+    from geograspevo.gripper import gripper_from_dict
+
+    y = np.arange(-0.1, 0.1 + 1e-9, 0.002)
+    z = np.arange(-0.004, 0.004 + 1e-9, 0.002)
+    yy, zz = [a.ravel() for a in np.meshgrid(y, z)]
+    near = np.c_[np.zeros(yy.size), yy, zz]  # the thumb's face x = 0
+    spec = gripper_from_dict({
+        "name": "gap-test", "description": "one finger 45 to 55 mm along the axis from the thumb", "tip_size_mm": 10,
+        "max_opening_m": 0.1, "thumb": {"name": "thumb"}, "fingers": [{"name": "f", "aperture_m": [0.045, 0.055]}],
+    })
+
+    def reason(far_keep):
+        far = np.c_[np.full(yy.size, 0.06), yy, zz][far_keep]
+        pts = np.vstack([near, far])
+        nrm = np.vstack([np.tile([-1.0, 0, 0], (near.shape[0], 1)), np.tile([1.0, 0, 0], (far.shape[0], 1))])
+        feats = SimpleNamespace(points=pts, normals=nrm, centroid=np.array([0.03, 0.0, 0.0]), tree=cKDTree(pts), leaf=0.002)
+        i0 = int(np.argmin(np.linalg.norm(pts - [0.0, 0, 0], axis=1)))
+        i1 = int(np.argmin(np.linalg.norm(pts - [0.06, 0, 0], axis=1)))
+        frame = SimpleNamespace(closing=np.array([1.0, 0, 0]), approach=np.array([0.0, 0, -1.0]), width=0.06,
+                                initial=pts[[i0, i1]], initial_voxel=(i0, i1))
+        return side_candidates(feats, frame, spec, 0).reason  # axis = approach x closing = -y: the finger at y = -0.05
+
+    assert reason(np.ones(yy.size, bool)) == ""
+    gap = reason(np.abs(yy + 0.05) > 0.025)
+    assert "no observed point" in gap and "too small" not in gap, gap
+    short = reason(yy > -0.02)
+    assert "too small for this gripper" in short, short
