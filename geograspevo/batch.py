@@ -571,6 +571,11 @@ def _record(job: BatchJob, outcome: _Outcome, settings: str) -> BatchRecord:
 def _skipped_record(
     job: BatchJob, data: dict[str, Any], earlier: BatchRecord | None, settings: str, timing: bool
 ) -> BatchRecord:
+    return _record(job, _finished_outcome(data, earlier, timing), settings)
+
+
+def _finished_outcome(data: dict[str, Any], earlier: BatchRecord | None, timing: bool) -> _Outcome:
+    """The outcome a finished output (``data``, checked by ``_finished_output``) stands for."""
     ms = None
     if timing:
         if earlier is not None and earlier.ms is not None:
@@ -578,8 +583,7 @@ def _skipped_record(
         elif isinstance(data.get("timing_ms"), dict):
             ms = data["timing_ms"].get("total")
     objects = data["objects"]
-    outcome = _Outcome("ok", None, len(objects), sum(1 for o in objects if isinstance(o, dict) and o.get("grasps")), ms)
-    return _record(job, outcome, settings)
+    return _Outcome("ok", None, len(objects), sum(1 for o in objects if isinstance(o, dict) and o.get("grasps")), ms)
 
 
 # --------------------------------------------------------------------------- workers
@@ -700,8 +704,9 @@ class _LocalBackend:
         for process in processes:
             process.join(timeout=5)
 
-    def close(self) -> None:
-        self.executor.shutdown(wait=True)
+    def close(self, cancel: bool = False) -> None:
+        """Wait for the jobs started; with ``cancel`` (an interrupted run), drop those not started."""
+        self.executor.shutdown(wait=True, cancel_futures=cancel)
 
 
 def _reachable(address: str) -> None:
@@ -1131,9 +1136,20 @@ def run_batch(
             try:
                 interrupted = _drive(backend, todo, job_args, on_outcome, reporter)
             finally:
+                if backend.local:
+                    backend.close(cancel=interrupted)
+                else:
+                    backend.close()
                 if interrupted:
                     _remove_stale_temporaries(outdir, {job.output for job in todo})
-                backend.close()
+            if interrupted:
+                # A Ctrl-C between handing a job to a worker and noting it lost its future: its
+                # output, if the worker finished it, is recorded as a finished one is on resume.
+                for job in todo:
+                    if job.output not in results:
+                        data = _finished_output(outdir / job.output, job, expected)
+                        if data is not None:
+                            on_outcome(job, _finished_outcome(data, None, timing))
         reporter.close()
         # The final index: this run's inputs in input order (an input not reached keeps its earlier
         # failure, if any), then the earlier records of inputs that are not part of this run.
