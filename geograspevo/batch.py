@@ -819,7 +819,8 @@ class _DaskBackend:
         """Cancel what is in flight; tasks already running on a worker may still finish their (atomic) write."""
         self.executor.shutdown(wait=False)
 
-    def close(self) -> None:
+    def close(self, cancel: bool = False) -> None:
+        """Close the client this backend opened (``cancel``: the jobs were cancelled by ``_drive``)."""
         if self._own:
             self.client.close()
 
@@ -1136,10 +1137,7 @@ def run_batch(
             try:
                 interrupted = _drive(backend, todo, job_args, on_outcome, reporter)
             finally:
-                if backend.local:
-                    backend.close(cancel=interrupted)
-                else:
-                    backend.close()
+                backend.close(cancel=interrupted)
                 if interrupted:
                     _remove_stale_temporaries(outdir, {job.output for job in todo})
             if interrupted:

@@ -226,11 +226,6 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
             params = params.replace(weights=weights_cls(**base))
         except GeoGraspError as err:
             raise click.BadParameter(str(err)) from None
-    for target in (output, viz):
-        if target is not None and not (target.parent if str(target.parent) else Path(".")).is_dir():
-            from .errors import InputError
-
-            raise InputError("output folder does not exist", source=str(target))
     _check_targets([source, color, intrinsics], output, viz, viz_stages)
     scene = load_scene(source, color=color, intrinsics=intrinsics, depth_unit_m=depth_unit)
     result = run_detect(scene, spec, seed=seed, params=params)
@@ -267,53 +262,52 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
         click.echo(_summary(result), err=True)
 
 
-def _check_targets(source, output: Path | None, viz: Path | None, viz_stages: Path | None) -> None:
-    """Refuse, before anything runs, output paths that cannot be written: a folder where a file
-    goes, a folder that cannot be written into, the input itself."""
-    import os
+def _writable_folder(path: Path) -> bool:
+    """Whether a file can be created in ``path`` or, if it does not exist yet, in the nearest
+    folder above it (a probe file, created and removed: permission bits do not tell for root,
+    ACLs or network filesystems)."""
     import tempfile
 
+    probe = path
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        return False
+    try:
+        fd, name = tempfile.mkstemp(prefix=".geograspevo-probe.", dir=probe)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
+
+
+def _check_targets(inputs: list, output: Path | None, viz: Path | None, viz_stages: Path | None) -> None:
+    """Refuse, before anything runs, output paths that cannot be written: a file in a folder
+    that does not exist or cannot be written into, a folder where a file goes, one of the
+    ``inputs`` (paths or None); ``viz_stages`` must be a folder that can be made or written."""
     from .errors import InputError
     from .output import stream_fd
-
-    def writable_folder(path: Path) -> bool:
-        """Whether a file can be created in ``path`` or, if it does not exist yet, in the
-        nearest folder above it (a probe file, created and removed: permission bits do not
-        tell for root, ACLs or network filesystems)."""
-        probe = path
-        while not probe.exists() and probe != probe.parent:
-            probe = probe.parent
-        if not probe.is_dir():
-            return False
-        try:
-            fd, name = tempfile.mkstemp(prefix=".geograspevo-probe.", dir=probe)
-        except OSError:
-            return False
-        os.close(fd)
-        os.unlink(name)
-        return True
 
     for target in (output, viz):
         if target is None or stream_fd(target) is not None:
             continue
+        if not (target.parent if str(target.parent) else Path(".")).is_dir():
+            raise InputError("output folder does not exist", source=str(target))
         if target.is_dir():
             raise InputError("output path is a directory", source=str(target))
         if target.exists() and not target.is_file():
             continue  # a device or a pipe (/dev/null): written into
         real = Path(os.path.realpath(target)) if target.is_symlink() else target
-        if not writable_folder(real.parent if str(real.parent) else Path(".")):
+        if not _writable_folder(real.parent if str(real.parent) else Path(".")):
             raise InputError("cannot write here: permission denied", source=str(target))
-    inputs = [Path(p) for p in (source if isinstance(source, (list, tuple)) else [source]) if isinstance(p, (str, Path))]
-    for target in (output, viz):
-        if target is None or not target.is_file():
-            continue
         for given in inputs:
-            if given.is_file() and os.path.samefile(target, given):
+            if given is not None and target.is_file() and Path(given).is_file() and os.path.samefile(target, given):
                 raise InputError("the output would overwrite an input", source=str(target), hint="write it to another file")
     if viz_stages is not None:
         if viz_stages.exists() and not viz_stages.is_dir():
             raise InputError("exists and is not a folder (--viz-stages writes a folder of pictures)", source=str(viz_stages))
-        if not writable_folder(viz_stages):
+        if not _writable_folder(viz_stages):
             raise InputError("cannot write here: permission denied", source=str(viz_stages))
 
 
@@ -382,10 +376,7 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
 
     if not result_json.is_file():
         raise InputError("no such file", source=str(result_json))
-    if output is not None:
-        if not (output.parent if str(output.parent) else Path(".")).is_dir():
-            raise InputError("output folder does not exist", source=str(output))
-        _check_targets(None, output, None, None)
+    _check_targets([], output, None, None)
     try:
         data = json.loads(result_json.read_text(encoding="utf-8"))
     except (ValueError, UnicodeDecodeError) as err:
@@ -446,13 +437,11 @@ def evaluate(ctx, meshes, osd, grippers, scenes, seed, held_out, tune_weights, n
     for folder in (meshes, osd):
         if folder is not None and not folder.exists():
             raise InputError("no such folder", source=str(folder))
-    import os
-
     for existing in (out_dir, *out_dir.parents):  # fail before the work, not after it
         if existing.exists():
             if not existing.is_dir():
                 raise InputError("exists and is not a folder", source=str(existing))
-            if not os.access(existing, os.W_OK | os.X_OK):
+            if not _writable_folder(existing):
                 raise InputError("cannot write here: permission denied", source=str(out_dir))
             break
     quiet = ctx.find_root().obj.get("quiet")

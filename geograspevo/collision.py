@@ -86,8 +86,9 @@ def strokes_clear_of_others(ends: np.ndarray, outward: np.ndarray, radius: float
     if flat.size == 0:
         return np.ones(ends.shape[0], dtype=bool)
     d = take_rows(obstacles.points, flat) - take_rows(ends, rows)
-    along = np.clip(np.einsum("ij,ij->i", d, take_rows(outward, rows)), 0.0, length)
-    off = d - along[:, None] * take_rows(outward, rows)
+    direction = take_rows(outward, rows)
+    along = np.clip(np.einsum("ij,ij->i", d, direction), 0.0, length)
+    off = d - along[:, None] * direction
     inside = np.einsum("ij,ij->i", off, off) < (radius * (1 - 1e-9)) ** 2
     return np.bincount(rows[inside], minlength=ends.shape[0]) == 0
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import logging
 import math
-import re
 import numbers
+import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path

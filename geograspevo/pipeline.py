@@ -426,7 +426,8 @@ def grasp_object(
     rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0, "others": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
-    fallback = None  # (tuples, frame, sides, scores, features) of the first frame whose every tuple sweeps another object
+    fallback = None  # (tuples, frame, sides, scores, features, rejected) of the first frame whose every tuple sweeps another object
+    swept = not params.keep_colliding  # the tuples in ``found`` are known to sweep no other object
     # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
     pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
     # The thumb near the grasping plane first (both sides); then the paper's whole neighbourhood
@@ -570,7 +571,7 @@ def grasp_object(
         # Every grasp's stroke sweeps another object (or a part of this one the view split
         # off): the first frame's, as the search keeps them without the sweep, rather than none.
         found, used_frame, sides, scores, used_feats, rejected = fallback
-        fallback = None
+        fallback, swept = None, False
         log.debug("object %d: every grasp's fingertip stroke sweeps another object; kept the first frame's", object_id)
     debug = ObjectDebug(features=used_feats if used_frame is not None else features, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
     features_object = features
@@ -597,13 +598,13 @@ def grasp_object(
     )
     lam = torque_scale(cloud, features.centroid)
     total_weight = sum(weights.as_tuple())
-    candidates = []
     while True:  # the clear tuples; if none survives the approach check, the fallback's
-        candidates = _candidates(found, features, gripper, params, plane, obstacles, object_id, side_masks, rejected, up_vec, lam, quality_params, timer)
+        # the sweep is measured for the flag only where the search did not already
+        candidates = _candidates(found, features, gripper, params, plane, None if swept else obstacles, object_id, side_masks, rejected, up_vec, lam, quality_params, pool, timer)
         if candidates or fallback is None:
             break
         found, used_frame, sides, scores, used_feats, rejected = fallback
-        fallback, features = None, used_feats
+        fallback, features, swept = None, used_feats, False
         debug = ObjectDebug(features=used_feats, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
         common["debug"] = debug
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
@@ -642,16 +643,17 @@ def _no_grasp_reason(reasons: list[str]) -> str:
 
 
 def _candidates(found, features, gripper: GripperSpec, params: DetectParams, plane, obstacles, object_id: int, side_masks: dict,
-                rejected: dict, up_vec: np.ndarray, lam: float, quality_params, timer) -> list[tuple]:
-    """The grasps of the found tuples, best first and non-maximum suppressed: contacts moved off
-    rims, pose, the ``collision_free`` flag and quality. A tuple whose hand would approach from
-    under the table is dropped (``rejected["approach"]``). ``collision_free`` is false for a
-    grasp whose fingertips fail a check that ``--keep-colliding`` let through, or whose strokes
-    sweep another object's points (kept only when no grasp of the object clears them)."""
+                rejected: dict, up_vec: np.ndarray, lam: float, quality_params, pool: int, timer) -> list[tuple]:
+    """The grasps of the found tuples, best first and non-maximum suppressed to ``pool``:
+    contacts moved off rims, pose, the ``collision_free`` flag and quality. A tuple whose hand
+    would approach from under the table is dropped (``rejected["approach"]``). ``collision_free``
+    is false for a grasp whose fingertips fail a check that ``--keep-colliding`` let through, or,
+    with ``obstacles``, whose strokes sweep another object's points (the fallback's grasps, kept
+    only when no grasp of the object clears them, or any with ``--keep-colliding``)."""
     from .quality import grasp_quality
 
     found = sorted(found, key=_order)
-    kept = _nms(_positions(features, found), gripper.tip_size_m, params.top_k * (4 if params.sort_by == "epsilon" else 1))
+    kept = _nms(_positions(features, found), gripper.tip_size_m, pool)
     radius = 0.5 * gripper.tip_size_m
     candidates = []
     with timer("quality"):
@@ -674,7 +676,7 @@ def _candidates(found, features, gripper: GripperSpec, params: DetectParams, pla
             quality = grasp_quality(pos, nrm, features.centroid, lam, quality_params)
             observed = ~features.predicted[idx] if features.predicted is not None else np.ones(idx.size, dtype=bool)
             observed &= moved <= OBSERVED_GAP_M  # moved further down an unseen side: not an observed point
-            if obstacles is not None:  # a stroke past a neighbour: only in a fallback, or with --keep-colliding
+            if obstacles is not None:  # a stroke past a neighbour
                 collision_free = collision_free and bool(_contacts_clear_of_others(pos[None], radius, obstacles, object_id)[0])
             candidates.append((neg_score, side_index, thumb, g, ts, frame, pos, nrm, pose, collision_free, quality, observed))
     return candidates
