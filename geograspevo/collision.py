@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .geometry import SightLines, take_rows, voxel_representatives
-from .plane import signed_distance
+from .plane import plane_basis, signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
 
@@ -93,8 +93,8 @@ def strokes_clear_of_others(ends: np.ndarray, outward: np.ndarray, radius: float
     return np.bincount(rows[inside], minlength=ends.shape[0]) == 0
 
 
-def _ball_hits(tree: cKDTree, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """The tree's points within ``radius`` of each of the (K, 3) centres, flattened: for each
+def _ball_hits(tree: cKDTree, centres: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray]:
+    """The tree's points within ``radius`` (a number, or one per centre) of each of the (K, D) centres, flattened: for each
     hit the centre's row and the point's index, both (H,) int64."""
     hits = tree.query_ball_point(centres, radius)
     counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))  # map: no generator frame per list
@@ -176,3 +176,76 @@ def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: n
     worst = np.full(centres.shape[0], -np.inf)
     np.maximum.at(worst, rows, touch)
     return worst <= OWN_EARLY_MAX * radius
+
+
+def own_columns(cloud: np.ndarray, radius: float, plane: np.ndarray, cache: dict) -> tuple[np.ndarray, np.ndarray, cKDTree]:
+    """An object's columns, for :func:`columns_clear`: of its :func:`own_points`, the highest in
+    each square of ``OWN_SPACING`` tip radii on the table, as (C, 2) positions in the table's
+    plane (:func:`plane.plane_basis`), (C,) heights above it and a tree over the positions;
+    built once per tip radius and kept in ``cache``.
+
+    What one view shows of an object resting on a table is its surface facing the camera; below a
+    seen surface the object is taken to be solid down to the table. The side of a cross's arm
+    turned away from the camera is not seen, but its top edge is, and the arm stands below it."""
+    key = ("columns", radius)
+    if key not in cache:
+        own, _ = own_points(cloud, radius, cache)
+        xy = own @ plane_basis(plane[:3]).T
+        height = signed_distance(own, plane)
+        cell = np.floor(xy / (OWN_SPACING * radius)).astype(np.int64)
+        order = np.lexsort((-height, cell[:, 1], cell[:, 0]))  # by square, the highest first
+        ordered = cell[order]
+        first = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
+        keep = np.sort(order[first])
+        cache[key] = (take_rows(xy, keep), take_rows(height, keep), cKDTree(take_rows(xy, keep)))
+    return cache[key]
+
+
+def columns_clear(centres: np.ndarray, outward: np.ndarray, radius: float, plane: np.ndarray, columns, reach_radii: float = OWN_REACH) -> np.ndarray:
+    """(K,) whether a tip sphere of ``radius`` closing onto its contact, its centre moving from
+    ``centres + reach_radii radius outward`` to each of the (K, 3) ``centres`` (``outward`` (3,)
+    or (K, 3) unit vectors), meets none of the object's ``columns`` (:func:`own_columns`: solid
+    from the table up to each seen point) more than ``OWN_EARLY_MAX`` radii before it gets there.
+
+    :func:`own_clear` asks the same of the seen points alone, so a tip closing beside a wall seen
+    only by its top edge passes below the edge. Strokes are measured in the table plane: a column
+    at horizontal distance ``rho`` from the sphere's centre holds it when ``rho < r`` and the
+    column's top reaches the sphere there (no more than ``sqrt(r^2 - rho^2)`` below its centre).
+    A convex object's columns lie no nearer a tip touching it above its widest line than the
+    object does. A stroke whose end lies under the object's seen top (a column within half a
+    radius of the end, ahead of or behind it) is clear: the object goes on beyond the planned
+    contact, and the tip meets the same surface early, head on.
+    """
+    xy, height, tree = columns
+    if centres.shape[0] == 0 or xy.shape[0] == 0:
+        return np.ones(centres.shape[0], dtype=bool)
+    normal = np.asarray(plane[:3], dtype=np.float64)
+    outward = np.broadcast_to(np.asarray(outward, dtype=np.float64), centres.shape)
+    basis = plane_basis(normal)
+    flat_out = outward @ basis.T
+    level = np.maximum(np.linalg.norm(flat_out, axis=1), 1e-12)  # the stroke's horizontal share per unit of it
+    flat_out /= level[:, None]
+    rise = (outward @ normal) / level  # height gained per metre moved outward in the table plane
+    reach = reach_radii * radius * level
+    flat_centres = centres @ basis.T
+    rows, flat = _ball_hits(tree, flat_centres + 0.5 * reach[:, None] * flat_out, 0.5 * reach + radius)
+    if flat.size == 0:
+        return np.ones(centres.shape[0], dtype=bool)
+    d = take_rows(xy, flat) - take_rows(flat_centres, rows)
+    along = np.einsum("ij,ij->i", d, take_rows(flat_out, rows))
+    off2 = np.einsum("ij,ij->i", d, d) - along**2
+    below = np.maximum(signed_distance(centres, plane)[rows] + rise[rows] * along - height[flat], 0.0)  # the column's top under the centre
+    held2 = radius**2 - below**2  # the sphere holds the column within this squared horizontal distance
+    half = np.sqrt(np.maximum(held2 - off2, 0.0))
+    met = (off2 < held2) & (along - half <= reach[rows])
+    touch = np.where(met, np.minimum(along + half, reach[rows]), -np.inf)
+    worst = np.full(centres.shape[0], -np.inf)
+    np.maximum.at(worst, rows, touch)
+    # Seen surface over the tip's end itself, going on along the stroke: the object reaches
+    # further than the planned contact (its unseen side completed too narrow), and the tip meets
+    # that same surface early, head on; a part met only past free space, or beside the stroke,
+    # is in its way.
+    over = met & (off2 < (0.5 * radius) ** 2) & (np.abs(along) <= 0.5 * radius * level[rows])
+    overhang = np.zeros(centres.shape[0], dtype=bool)
+    overhang[take_rows(rows, np.flatnonzero(over))] = True
+    return (worst <= OWN_EARLY_MAX * radius * level) | overhang

@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, ball_covariances, fit_circle, orthonormal_axes, unit, voxel_representatives
 from .params import ObjectParams
 
-__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter", "normal_radius"]
+__all__ = ["ObjectFeatures", "GraspFrame", "object_features", "grasp_frames", "iter_grasp_frames", "observed_frame", "with_outline", "outline_points", "camera_outside", "section_diameter", "normal_radius", "face_radius"]
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +157,14 @@ def normal_radius(leaf: float, params: ObjectParams) -> float:
     """The radius (m) of the ball the normals are estimated over: ``normal_radius_factor`` voxel
     leaves, at least ``normal_radius_min``."""
     return max(params.normal_radius_factor * leaf, params.normal_radius_min)
+
+
+def face_radius(leaf: float, params: ObjectParams) -> float:
+    """The radius (m) of the ball the side faces' vote takes its normals over (:func:`_face_axis`):
+    one voxel leaf, at least ``normal_radius_min``. The voxels' ball of two leaves (5 cm across
+    for a 25 mm tip) spans a 35 mm bar's whole section; seen from above, its top face outweighs
+    the side it is seen steeply on, and few of its normals lie level."""
+    return max(leaf, params.normal_radius_min)
 
 
 def _normal_support(cloud: np.ndarray, radius: float, cache: dict | None = None) -> np.ndarray:
@@ -318,7 +326,9 @@ def _face_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
 
 
-def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+def _resting_axis(
+    points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None, normals: np.ndarray | None = None, face_normals=None
+) -> tuple[np.ndarray, bool]:
     """Major axis of an object resting on a table with normal ``up``.
 
     An object on a table stands or lies: its axis is ``up`` when it is taller than its longest
@@ -348,6 +358,9 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
     at least ``FOOT_SKIRT_MIN_POINTS`` and a ``FOOT_SKIRT_MIN_SHARE`` of them remain: a knob on a
     low tray does not stand it up): mixed pixels along a small object's foot trail
     behind it along the lines of sight, and made a 10 cm figurine 11 cm long.
+
+    ``face_normals``, if given, is called for the normals the side faces vote with (estimated
+    over a smaller ball: :func:`face_radius`); else ``normals`` vote.
     """
     axes_fp, fill = _footprint_axes(points, up)
     if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
@@ -383,7 +396,7 @@ def _resting_axis(points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None =
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
-    face = None if normals is None else _face_axis(normals, up)
+    face = None if normals is None else _face_axis(normals if face_normals is None else face_normals(), up)
     if face is not None:  # a lying L-shape or cross: its PCA axis, or its hull's rectangle, runs diagonally between its arms
         sides = (face, np.cross(up, face))
         if all(abs(float(d @ a)) < np.cos(np.radians(FACE_NEW_DEG)) for d in sides for a in held):
@@ -424,7 +437,14 @@ def object_features(
         upright = abs(major @ up) >= np.cos(np.radians(params.upright_angle_deg))
     else:  # resting on a table: the axis is the table normal or the main horizontal direction
         up = unit(np.asarray(up, dtype=np.float64))
-        major, upright = _resting_axis(points, up, cloud, normals)
+        small = face_radius(leaf, params)
+
+        def face_normals() -> np.ndarray:
+            if small >= radius:
+                return normals
+            return _normals(points, _normal_support(cloud, small, cache), small, centroid)[0]
+
+        major, upright = _resting_axis(points, up, cloud, normals, face_normals)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself
         if major[int(np.argmax(np.abs(major)))] < 0:
             major = -major

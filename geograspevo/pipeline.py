@@ -15,7 +15,7 @@ import numpy as np
 from .candidates import side_candidates
 from .cluster import euclidean_clusters
 from .collision import (
-    CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, hidden_by_others, objects_clear, outside_view, own_clear, own_points,
+    CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, columns_clear, hidden_by_others, objects_clear, outside_view, own_clear, own_columns, own_points,
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
@@ -211,20 +211,26 @@ def _strokes_clear(positions: np.ndarray, plane: np.ndarray, radius: float) -> n
     return table_clear(starts.reshape(-1, 3), plane, radius).reshape(g, k).all(axis=1)
 
 
-def _strokes_own_clear(positions: np.ndarray, features, radius: float) -> np.ndarray:
+def _strokes_own_clear(positions: np.ndarray, features, radius: float, plane: np.ndarray | None = None) -> np.ndarray:
     """(G,) whether no fingertip of G grasps ((G, K, 3) contacts, thumb first) meets the object's
     own observed points more than a radius before its contact anywhere on its closing stroke
     along the grasp's mean line (:func:`_stroke_starts`; :func:`collision.own_clear` over the
-    whole stroke). The candidates' check covers the last two radii along the frame's closing
-    line; a stroke starts ``CLOSING_STROKE_M`` out, and on a concave object (a C-clamp, a
-    T-bar) another part of it may stand in the tip's way further out."""
+    whole stroke), nor, with the table ``plane``, the solid below them
+    (:func:`collision.columns_clear`: the unseen side of a cross's other arm). The candidates'
+    check covers the last two radii along the frame's closing line; a stroke starts
+    ``CLOSING_STROKE_M`` out, and on a concave object (a C-clamp, a T-bar, a cross) another part
+    of it may stand in the tip's way further out."""
     g, k, _ = positions.shape
     if g == 0:
         return np.ones(0, dtype=bool)
     centres, outward = _stroke_ends(positions, radius)
     own, own_tree = own_points(features.cloud, radius, features.cache)
     reach = CLOSING_STROKE_M / radius  # from the tip touching its contact back to where _stroke_starts starts it
-    return own_clear(centres, outward, radius, own, own_tree, reach).reshape(g, k).all(axis=1)
+    clear = own_clear(centres, outward, radius, own, own_tree, reach)
+    if plane is not None and clear.any():
+        columns = own_columns(features.cloud, radius, plane, features.cache)
+        clear[clear] = columns_clear(centres[clear], outward[clear], radius, plane, columns, reach)
+    return clear.reshape(g, k).all(axis=1)
 
 
 def _stroke_ends(positions: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +292,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
         if not keep.any():
             reason = "every grasp's fingertip stroke would start in the table"
     if keep.any():
-        clear = _strokes_own_clear(positions[keep], features, radius)
+        clear = _strokes_own_clear(positions[keep], features, radius, plane)
         rejected["self"] += int((~clear).sum())
         keep[np.flatnonzero(keep)[~clear]] = False
         if not keep.any() and not reason:
@@ -463,16 +469,17 @@ def grasp_object(
     # the completion), then with its grasping plane where the whole hand finds the object
     # (``moved``). Neither is tried again in turn.
     retry: list = []
+    wide = False  # the frame is a too-wide one's, moved: its failure says nothing of the object (the first's "exceeds" does)
     windows = [(-0.25 * gripper.tip_size_m, 0.25 * gripper.tip_size_m)] + [(f.aperture_lo - tol, f.aperture_hi + tol) for f in gripper.fingers]
     while True:
         with timer("features"):
             if retry:  # built only when its turn comes: the one before may find the grasp
-                build, bare, moved = retry.pop()
+                build, bare, moved, wide = retry.pop()
                 frame = build()
                 if frame is None:  # nothing to retry after all
                     continue
             else:
-                frame, bare, moved = next(frames, None), False, False
+                frame, bare, moved, wide = next(frames, None), False, False, False
         if frame is None:
             break
         if cut and frame.name != "primary":
@@ -493,6 +500,12 @@ def grasp_object(
             reasons.append(
                 f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m"
             )
+            if not bare and not moved and not cut:  # wider at its plane than the hand opens, it may fit elsewhere along its axis (a cross's arm)
+                with timer("features"):
+                    position = hand_position(features, frame, windows, gripper.max_opening_m)
+                if position is not None:
+                    log.debug("object %d: %s frame wider than the opening, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
+                    retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, True))
             continue
         if frame.width < MIN_WIDTH_M:
             reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
@@ -545,7 +558,8 @@ def grasp_object(
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
         for key in rejected:
             rejected[key] += tried[key]
-        reasons.extend(frame_reasons)
+        if not wide:
+            reasons.extend(frame_reasons)
         if used_frame is None or found:
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
@@ -558,7 +572,7 @@ def grasp_object(
                 position = None if cut else hand_position(features, frame, windows, gripper.max_opening_m)
             if position is not None:
                 log.debug("object %d: %s frame without a grasp, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
-                retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True))
+                retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, False))
 
             def observed(f=frame):
                 """The completion may have misplaced the unseen side (a mirror plane off the true
@@ -566,7 +580,7 @@ def grasp_object(
                 seen = observed_frame(features, f, params.object)
                 return seen if seen is None or section_diameter(features, f) is None else None
 
-            retry.append((observed, True, False))
+            retry.append((observed, True, False, False))
     if not found and fallback is not None:
         # Every grasp's stroke sweeps another object (or a part of this one the view split
         # off): the first frame's, as the search keeps them without the sweep, rather than none.

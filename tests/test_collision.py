@@ -100,6 +100,42 @@ def test_own_clear_passes_a_tip_onto_a_face_and_stops_one_beside_a_wall():
     assert own_clear(centre, x, r, plate, cKDTree(plate)).all()
 
 
+def test_columns_clear_stops_a_tip_beside_a_wall_seen_only_by_its_top_edge():
+    """A wall 35 mm high and wide (x in [0.0175, 0.0515], y from -0.05 to 0.05) of which one view shows
+    only its top edge (x = 0.0175) and top face. A tip (r = 12.5 mm) closing along +y 16.5 mm up,
+    its centre 8 mm beside the wall's face, passes the seen edge (more than a radius away in 3-D)
+    but not the wall below it; 13 mm beside it, it passes both. A tip
+    touching a box's side face just below its seen top edge is clear (the edge is above it), and
+    so is one whose end lies under the seen top; one that meets it only past free space is not."""
+    from scipy.spatial import cKDTree
+
+    from geograspevo.collision import columns_clear, own_clear, own_columns
+
+    r = 0.0125
+    x, y, z = np.eye(3)
+    plane = np.array([0.0, 0.0, 1.0, 0.0])  # the table z = 0
+    s = np.arange(-0.05, 0.05 + 1e-9, 0.002)
+    edge = np.c_[np.full(s.size, 0.0175), s, np.full(s.size, 0.035)]  # the wall's seen top edge, along y
+    top = np.vstack([edge + [k * 0.002, 0.0, 0.0] for k in range(18)])  # and its top face, 35 mm wide
+    columns = own_columns(top, r, plane, {})
+    stroke = -y  # outward: the tip came from -y, closing along +y
+    for gap, clear in ((0.008, False), (0.013, True)):
+        centre = np.array([[0.0175 - gap, 0.0, 0.0165]])
+        assert own_clear(centre, stroke, r, top, cKDTree(top), reach_radii=3.2).all()  # the edge alone lets it by
+        assert columns_clear(centre, stroke, r, plane, columns, reach_radii=3.2).tolist() == [clear], gap
+    box = np.vstack([top, np.c_[np.full(s.size * 17, 0.0175), np.repeat(s, 17), np.tile(np.arange(17) * 0.002, s.size)]])  # a seen side face
+    side = np.array([[0.0175 - r, 0.0, 0.03]])  # touching the face at x = 0.0175, 5 mm below its top edge, closing along +x
+    assert columns_clear(side, -x, r, plane, own_columns(box, r, plane, {}), reach_radii=3.2).all()
+    # A contact planned 20 mm inside the box's far face (its unseen side completed too narrow):
+    # the seen top goes on over the tip's end, and the tip meets that face early, head on: clear.
+    # The same top 20 mm further out, past free space, stands in the stroke's way.
+    inside = np.array([[0.0175 + 0.02 - r, 0.0, 0.02]])
+    assert columns_clear(inside, -x, r, plane, columns, reach_radii=3.2).all()
+    past_gap = own_columns(top - [0.0475, 0.0, 0.0], r, plane, {})  # x in [-0.030, 0.004]
+    end = np.array([[0.04, 0.0, 0.02]])  # the stroke from x = 0 to 0.04: the top's edge 36 mm back from its end, nothing near the end
+    assert not columns_clear(end, -x, r, plane, past_gap, reach_radii=3.2).any()
+
+
 def test_own_clear_allows_a_tip_onto_a_curved_surface_up_to_the_stated_tilt():
     """On a ball (radius R) a tip closing along a line tilted t from its contact's normal meets
     the ball before reaching the contact: first when its centre, at the contact plus u along

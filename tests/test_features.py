@@ -865,6 +865,43 @@ def test_face_axis_is_the_direction_of_a_prism_s_side_faces(rng):
     assert _face_axis(side[:20], up) is None  # too few to tell
 
 
+def _cross_view(elevation_deg, azimuth_deg, distance, yaw_deg=30.0):
+    """Rendered: the flat cross of benchmarks/shapes.py (two 160 x 35 x 35 mm arms) turned
+    ``yaw_deg`` about the table normal; the scene and the camera's (eye, table2cam)."""
+    from benchmarks.shapes import EXTRA_SHAPES
+    from test_pipeline import _rendered_view
+
+    from conftest import table_camera
+
+    v, t = EXTRA_SHAPES["cross"]()
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    v = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return _rendered_view((v, t), elevation_deg, azimuth_deg, distance), table_camera(elevation_deg, azimuth_deg, distance)
+
+
+def test_a_lying_cross_seen_steeply_takes_an_arm_as_its_axis():
+    """Seen along its diagonal, a cross's arms show their sides steeply and their tops broadly:
+    over the voxels' 5 cm ball too few normals lie level to vote (the footprint's rectangle runs
+    diagonally, 45 degrees off both arms). The side faces vote with normals over a ball of one
+    leaf (features.face_radius), and the axis is an arm's."""
+    from geograspevo.features import _face_axis, _normal_support, _normals, face_radius, normal_radius
+    from geograspevo.params import ObjectParams
+
+    scene, (eye, table2cam) = _cross_view(60.0, 30.0, 0.6)
+    up = table2cam @ [0.0, 0.0, 1.0]
+    from geograspevo.pipeline import detect
+
+    (cross,) = detect(scene, "paper-4f", seed=0).objects
+    feats = object_features(scene.points[cross.indices], up, tip_size_mm=25)
+    assert _face_axis(feats.normals, up) is None  # the voxels' own normals do not vote
+    small = face_radius(feats.leaf, ObjectParams())
+    assert small < normal_radius(feats.leaf, ObjectParams())
+    assert _face_axis(_normals(feats.points, _normal_support(feats.cloud, small), small, feats.centroid)[0], up) is not None
+    axis = feats.major_axis @ table2cam
+    off = (np.degrees(np.arctan2(axis[1], axis[0])) - 30.0) % 90.0
+    assert min(off, 90.0 - off) < 2.0, off
+
+
 def test_a_lying_l_shape_is_closed_along_its_arms_not_across_the_diagonal():
     """Rendered: an L-shaped "drill" (a 180 x 60 mm barrel on a 130 x 50 mm handle, both 45 to
     50 mm thick) lying on its side. Its footprint fills too little of a rectangle and its PCA

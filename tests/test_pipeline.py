@@ -617,6 +617,37 @@ def test_a_frame_whose_plane_falls_where_the_object_narrows_is_tried_with_the_pl
     assert obj.status == "no_grasp" and "no candidate for finger" in obj.reason
 
 
+@pytest.mark.parametrize("gripper_name", ["robotiq-2f-85", "paper-4f"])
+def test_a_frame_wider_than_the_opening_at_its_plane_is_tried_on_the_part_that_fits(gripper_name, monkeypatch):
+    """A lying cross (two 160 x 35 x 35 mm arms) has its axis along one arm; its grasping plane,
+    through the middle, runs along the other arm, 160 mm across: wider than either hand opens.
+    Moved along the axis onto the arm's outer half, the whole hand holds the arm across its
+    35 mm: every contact on an arm's side face, beyond the other arm. Without the move, the
+    hand closes diagonally over the inside corner between two arms."""
+    from test_features import _cross_view
+
+    import geograspevo.pipeline as pipeline_module
+
+    scene, (eye, table2cam) = _cross_view(60.0, 30.0, 0.6)
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    arms = np.array([[c, s], [-s, c]])  # table frame -> the arms' frame
+
+    def grasp():
+        (cross,) = detect(scene, gripper_name, seed=0).objects
+        assert cross.status == "ok", cross.reason
+        contacts = np.array([x.position for x in cross.grasps[0].contacts]) @ table2cam + eye
+        return cross.grasps[0].hypothesis, np.abs(contacts[:, :2] @ arms.T)
+
+    hypothesis, where = grasp()
+    assert hypothesis == "primary"
+    on_face = (np.abs(where - 0.0175) < 0.004) & (where[:, ::-1] > 0.03)  # 35 mm out or more along the arm
+    assert on_face.any(axis=1).all(), where
+    assert len({int(np.argmax(row)) for row in on_face}) == 1, where  # one arm holds every contact
+    monkeypatch.setattr(pipeline_module, "hand_position", lambda *a, **k: None)
+    hypothesis, where = grasp()
+    assert hypothesis != "primary"
+
+
 def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
     """Two contacts 6 cm apart on a slab's faces x = 0 and x = 0.06 (the hand closes along +x
     from the thumb). A plate of the same object 5.5 cm behind the thumb's contact stands in its
