@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .geometry import SightLines, take_rows, voxel_representatives
-from .plane import plane_basis, signed_distance
+from .plane import project_2d, signed_distance
 
 __all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
 
@@ -94,8 +94,8 @@ def strokes_clear_of_others(ends: np.ndarray, outward: np.ndarray, radius: float
 
 
 def _ball_hits(tree: cKDTree, centres: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray]:
-    """The tree's points within ``radius`` (a number, or one per centre) of each of the (K, D) centres, flattened: for each
-    hit the centre's row and the point's index, both (H,) int64."""
+    """The tree's points within ``radius`` (a number, or one per centre) of each of the (K, D)
+    centres, flattened: for each hit the centre's row and the point's index, both (H,) int64."""
     hits = tree.query_ball_point(centres, radius)
     counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))  # map: no generator frame per list
     flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
@@ -178,19 +178,21 @@ def own_clear(centres: np.ndarray, outward: np.ndarray, radius: float, points: n
     return worst <= OWN_EARLY_MAX * radius
 
 
-def own_columns(cloud: np.ndarray, radius: float, plane: np.ndarray, cache: dict) -> tuple[np.ndarray, np.ndarray, cKDTree]:
+def own_columns(
+    cloud: np.ndarray, radius: float, plane: np.ndarray, cache: dict
+) -> tuple[np.ndarray, np.ndarray, cKDTree]:
     """An object's columns, for :func:`columns_clear`: of its :func:`own_points`, the highest in
     each square of ``OWN_SPACING`` tip radii on the table, as (C, 2) positions in the table's
-    plane (:func:`plane.plane_basis`), (C,) heights above it and a tree over the positions;
-    built once per tip radius and kept in ``cache``.
+    plane (:func:`plane.project_2d`), (C,) heights above it and a tree over the positions;
+    built once per tip radius and table and kept in ``cache``.
 
     What one view shows of an object resting on a table is its surface facing the camera; below a
     seen surface the object is taken to be solid down to the table. The side of a cross's arm
     turned away from the camera is not seen, but its top edge is, and the arm stands below it."""
-    key = ("columns", radius)
+    key = ("columns", radius, tuple(np.asarray(plane, dtype=np.float64).tolist()))
     if key not in cache:
         own, _ = own_points(cloud, radius, cache)
-        xy = own @ plane_basis(plane[:3]).T
+        xy = project_2d(own, plane)
         height = signed_distance(own, plane)
         cell = np.floor(xy / (OWN_SPACING * radius)).astype(np.int64)
         order = np.lexsort((-height, cell[:, 1], cell[:, 0]))  # by square, the highest first
@@ -201,51 +203,76 @@ def own_columns(cloud: np.ndarray, radius: float, plane: np.ndarray, cache: dict
     return cache[key]
 
 
-def columns_clear(centres: np.ndarray, outward: np.ndarray, radius: float, plane: np.ndarray, columns, reach_radii: float = OWN_REACH) -> np.ndarray:
+COLUMNS_MIN_LEVEL = 0.5  # strokes steeper than 60 degrees (a smaller horizontal share) are left to own_clear
+
+
+def columns_clear(
+    centres: np.ndarray,
+    outward: np.ndarray,
+    radius: float,
+    plane: np.ndarray,
+    columns: tuple[np.ndarray, np.ndarray, cKDTree],
+    reach_radii: float = OWN_REACH,
+) -> np.ndarray:
     """(K,) whether a tip sphere of ``radius`` closing onto its contact, its centre moving from
     ``centres + reach_radii radius outward`` to each of the (K, 3) ``centres`` (``outward`` (3,)
     or (K, 3) unit vectors), meets none of the object's ``columns`` (:func:`own_columns`: solid
     from the table up to each seen point) more than ``OWN_EARLY_MAX`` radii before it gets there.
 
     :func:`own_clear` asks the same of the seen points alone, so a tip closing beside a wall seen
-    only by its top edge passes below the edge. Strokes are measured in the table plane: a column
-    at horizontal distance ``rho`` from the sphere's centre holds it when ``rho < r`` and the
-    column's top reaches the sphere there (no more than ``sqrt(r^2 - rho^2)`` below its centre).
-    A convex object's columns lie no nearer a tip touching it above its widest line than the
-    object does. A stroke whose end lies under the object's seen top (a column within half a
-    radius of the end, ahead of or behind it) is clear: the object goes on beyond the planned
-    contact, and the tip meets the same surface early, head on.
+    only by its top edge passes below the edge. Strokes are measured in the table plane, for
+    strokes about level (a hand closes within 10 degrees of it; one steeper than 60 degrees is
+    not judged here): a column at horizontal distance ``rho`` from the sphere's centre holds it
+    when ``rho < r`` and the column's top reaches the sphere, no more than ``sqrt(r^2 - rho^2)``
+    below the centre where the stroke passes the column nearest. A convex object's columns lie
+    no nearer a tip touching it above its widest line than the object does.
+
+    Columns under a seen surface that goes on from the tip's end along the stroke (a run of them
+    within half a radius of its line, from half a radius behind the end, without a gap of half a
+    radius) do not count: the object reaches further than the planned contact (its unseen side
+    completed too narrow), and the tip meets that same surface early, head on. A part met past
+    free space, or beside the stroke, is in its way.
     """
     xy, height, tree = columns
+    clear = np.ones(centres.shape[0], dtype=bool)
     if centres.shape[0] == 0 or xy.shape[0] == 0:
-        return np.ones(centres.shape[0], dtype=bool)
+        return clear
     normal = np.asarray(plane[:3], dtype=np.float64)
     outward = np.broadcast_to(np.asarray(outward, dtype=np.float64), centres.shape)
-    basis = plane_basis(normal)
-    flat_out = outward @ basis.T
-    level = np.maximum(np.linalg.norm(flat_out, axis=1), 1e-12)  # the stroke's horizontal share per unit of it
-    flat_out /= level[:, None]
-    rise = (outward @ normal) / level  # height gained per metre moved outward in the table plane
+    flat_out = project_2d(outward, np.r_[normal, 0.0])  # the stroke's direction in the table plane
+    level = np.linalg.norm(flat_out, axis=1)  # its horizontal share per unit of stroke
+    judged = np.flatnonzero(level >= COLUMNS_MIN_LEVEL)
+    if judged.size == 0:
+        return clear
+    level = level[judged]
+    flat_out = flat_out[judged] / level[:, None]
+    rise = (take_rows(outward, judged) @ normal) / level  # height gained per metre outward in the table plane
     reach = reach_radii * radius * level
-    flat_centres = centres @ basis.T
+    flat_centres = project_2d(take_rows(centres, judged), plane)
     rows, flat = _ball_hits(tree, flat_centres + 0.5 * reach[:, None] * flat_out, 0.5 * reach + radius)
     if flat.size == 0:
-        return np.ones(centres.shape[0], dtype=bool)
+        return clear
     d = take_rows(xy, flat) - take_rows(flat_centres, rows)
     along = np.einsum("ij,ij->i", d, take_rows(flat_out, rows))
     off2 = np.einsum("ij,ij->i", d, d) - along**2
-    below = np.maximum(signed_distance(centres, plane)[rows] + rise[rows] * along - height[flat], 0.0)  # the column's top under the centre
+    nearest = np.clip(along, 0.0, reach[rows])  # where the stroke passes the column nearest
+    z = signed_distance(take_rows(centres, judged), plane)
+    below = np.maximum(z[rows] + rise[rows] * nearest - height[flat], 0.0)  # the column's top under the centre there
     held2 = radius**2 - below**2  # the sphere holds the column within this squared horizontal distance
     half = np.sqrt(np.maximum(held2 - off2, 0.0))
     met = (off2 < held2) & (along - half <= reach[rows])
-    touch = np.where(met, np.minimum(along + half, reach[rows]), -np.inf)
-    worst = np.full(centres.shape[0], -np.inf)
+    # The run of columns along the stroke's line from its end: bin 0 is [-r/2, r/2), then bins of r/2.
+    step = 0.5 * radius
+    line = met & (off2 < step**2) & (along >= -step)
+    n_bins = int(np.ceil(float(reach.max()) / step)) + 3
+    bins = np.where(along < step, 0, 1 + np.floor((along - step) / step)).astype(np.int64)
+    occupied = np.zeros((judged.size, n_bins + 1), dtype=bool)
+    occupied[rows[line], np.minimum(bins[line], n_bins - 1)] = True  # the last bin stays empty
+    run = np.argmin(occupied, axis=1)  # the first empty bin (0: no seen surface over the end)
+    extent = np.where(run == 0, -np.inf, step + (run - 1) * step)  # along which the surface over the end goes on
+    counted = met & (along >= extent[rows])
+    touch = np.where(counted, np.minimum(along + half, reach[rows]), -np.inf)
+    worst = np.full(judged.size, -np.inf)
     np.maximum.at(worst, rows, touch)
-    # Seen surface over the tip's end itself, going on along the stroke: the object reaches
-    # further than the planned contact (its unseen side completed too narrow), and the tip meets
-    # that same surface early, head on; a part met only past free space, or beside the stroke,
-    # is in its way.
-    over = met & (off2 < (0.5 * radius) ** 2) & (np.abs(along) <= 0.5 * radius * level[rows])
-    overhang = np.zeros(centres.shape[0], dtype=bool)
-    overhang[take_rows(rows, np.flatnonzero(over))] = True
-    return (worst <= OWN_EARLY_MAX * radius * level) | overhang
+    clear[judged] = worst <= OWN_EARLY_MAX * radius * level
+    return clear

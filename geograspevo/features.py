@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -327,7 +328,11 @@ def _face_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
 
 
 def _resting_axis(
-    points: np.ndarray, up: np.ndarray, cloud: np.ndarray | None = None, normals: np.ndarray | None = None, face_normals=None
+    points: np.ndarray,
+    up: np.ndarray,
+    cloud: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
+    face_normals: Callable[[], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, bool]:
     """Major axis of an object resting on a table with normal ``up``.
 

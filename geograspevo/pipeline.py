@@ -469,7 +469,7 @@ def grasp_object(
     # the completion), then with its grasping plane where the whole hand finds the object
     # (``moved``). Neither is tried again in turn.
     retry: list = []
-    wide = False  # the frame is a too-wide one's, moved: its failure says nothing of the object (the first's "exceeds" does)
+    wide = False  # the frame is a too-wide one's, moved
     windows = [(-0.25 * gripper.tip_size_m, 0.25 * gripper.tip_size_m)] + [(f.aperture_lo - tol, f.aperture_hi + tol) for f in gripper.fingers]
     while True:
         with timer("features"):
@@ -496,25 +496,29 @@ def grasp_object(
                     round_width = section_diameter(features, frame)
                     if round_width is None or round_width <= gripper.max_opening_m:
                         frame, bare = seen, True
+        # A too-wide frame's moved plane (``wide``) says nothing of the object: its first plane's "exceeds" does.
+        note = _unrecorded if wide else reasons.append
         if frame.width > gripper.max_opening_m:
-            reasons.append(
-                f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m"
-            )
-            if not bare and not moved and not cut:  # wider at its plane than the hand opens, it may fit elsewhere along its axis (a cross's arm)
+            note(f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m")
+            if not bare and not moved and not cut:  # it may fit elsewhere along its axis (a cross's arm)
                 with timer("features"):
                     position = hand_position(features, frame, windows, gripper.max_opening_m)
                 if position is not None:
-                    log.debug("object %d: %s frame wider than the opening, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
-                    retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, True))
+                    log.debug(
+                        "object %d: %s frame wider than the opening, its plane to move %+.1f mm along the axis",
+                        object_id, frame.name, 1000.0 * (position - frame.middle),
+                    )
+                    moved_frame = lambda f=frame, x=position: shifted_frame(features, f, x, params.object)  # noqa: E731
+                    retry.append((moved_frame, False, True, True))
             continue
         if frame.width < MIN_WIDTH_M:
-            reasons.append(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
+            note(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
             continue
         if low_round is not None:  # set only with a plane and without keep_colliding
             with timer("features"):
                 round_section = section_diameter(features, frame) is not None
             if round_section:  # a tip closing along the table would touch it above its widest line
-                reasons.append(low_round.format(name=frame.name))
+                note(low_round.format(name=frame.name))
                 continue
         frame_sides, frame_scores, frame_reasons = [], [], []  # the debug view's: the first pass that has tuples
         tried = dict.fromkeys(rejected, 0)
@@ -558,8 +562,8 @@ def grasp_object(
                 frame_sides, frame_scores, frame_reasons = pass_sides, pass_scores, pass_reasons
         for key in rejected:
             rejected[key] += tried[key]
-        if not wide:
-            reasons.extend(frame_reasons)
+        for reason in frame_reasons:
+            note(reason)
         if used_frame is None or found:
             used_frame, sides, scores, used_feats = frame, frame_sides, frame_scores, feats
         if found:
@@ -572,7 +576,8 @@ def grasp_object(
                 position = None if cut else hand_position(features, frame, windows, gripper.max_opening_m)
             if position is not None:
                 log.debug("object %d: %s frame without a grasp, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
-                retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, False))
+                moved_frame = lambda f=frame, x=position: shifted_frame(features, f, x, params.object)  # noqa: E731
+                retry.append((moved_frame, False, True, False))
 
             def observed(f=frame):
                 """The completion may have misplaced the unseen side (a mirror plane off the true
@@ -644,6 +649,10 @@ def grasp_object(
     if not grasps:
         return ObjectResult(status="no_grasp", reason="every grasp would approach from under the table", grasps=(), rejected=rejected, **common)
     return ObjectResult(status="ok", reason="", grasps=tuple(grasps), rejected=rejected, **common)
+
+
+def _unrecorded(reason: str) -> None:
+    """A reason left out of an object's (a moved too-wide frame's)."""
 
 
 def _no_grasp_reason(reasons: list[str]) -> str:

@@ -168,3 +168,29 @@ def assert_opposite_sides(contacts: np.ndarray, object_points: np.ndarray, radiu
         mid = 0.5 * (s.min() + s.max())
         assert 0.0 < mid, "thumb not on the near side of the object"
         assert (finger - contacts[0]) @ line > mid, "finger not on the far side of the object"
+
+
+def rendered_view(mesh, elevation_deg, azimuth_deg=30.0, distance=0.7, seed=0):
+    """A depth frame (0.5 mm noise at 1 m, growing with the square of the depth) of a mesh standing
+    on a table at z = 0, seen from ``distance`` at ``elevation_deg`` above the table."""
+    from geograspevo.io import Intrinsics, scene_from_depth
+    from geograspevo.synth import render_depth
+
+    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+    eye, table2cam = table_camera(elevation_deg, azimuth_deg, distance)
+    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
+    depth, _, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in (mesh, table)], intr)
+    rng = np.random.default_rng(seed)
+    depth = np.where(depth > 0, depth + rng.normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
+    return scene_from_depth(depth, intr)
+
+
+def cross_view(elevation_deg, azimuth_deg, distance, yaw_deg=30.0):
+    """Rendered: the flat cross of benchmarks/shapes.py (two 160 x 35 x 35 mm arms) turned
+    ``yaw_deg`` about the table normal; the scene and the camera's (eye, table2cam)."""
+    from benchmarks.shapes import EXTRA_SHAPES
+
+    v, t = EXTRA_SHAPES["cross"]()
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    v = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return rendered_view((v, t), elevation_deg, azimuth_deg, distance), table_camera(elevation_deg, azimuth_deg, distance)

@@ -134,6 +134,16 @@ def test_columns_clear_stops_a_tip_beside_a_wall_seen_only_by_its_top_edge():
     past_gap = own_columns(top - [0.0475, 0.0, 0.0], r, plane, {})  # x in [-0.030, 0.004]
     end = np.array([[0.04, 0.0, 0.02]])  # the stroke from x = 0 to 0.04: the top's edge 36 mm back from its end, nothing near the end
     assert not columns_clear(end, -x, r, plane, past_gap, reach_radii=3.2).any()
+    # The seen top over the end excuses only itself: a second wall across the stroke past a gap
+    # still stands in the way (the tip closing along -x onto x = 0.03, the box's top over
+    # x in [0.02, 0.04], a wall's in [0.065, 0.069], 25 mm further out, the stroke's start 0.07).
+    box = top[top[:, 0] <= 0.0375] + [0.0025, 0.0, 0.0]
+    wall = top[top[:, 0] <= 0.0215] + [0.0475, 0.0, 0.0]
+    end = np.array([[0.03, 0.0, 0.02]])
+    assert columns_clear(end, x, r, plane, own_columns(box, r, plane, {}), reach_radii=3.2).all()
+    assert not columns_clear(end, x, r, plane, own_columns(np.vstack([box, wall]), r, plane, {}), reach_radii=3.2).any()
+    # A stroke steeper than 60 degrees is left to own_clear: a vertical one onto a top face beside the wall passes.
+    assert columns_clear(np.array([[0.0175 - 0.008, 0.0, 0.05]]), z, r, plane, columns, reach_radii=3.2).all()
 
 
 def test_own_clear_allows_a_tip_onto_a_curved_surface_up_to_the_stated_tilt():

@@ -1,6 +1,6 @@
 import numpy as np
 
-from conftest import random_rotation
+from conftest import cross_view, random_rotation
 from geograspevo.features import grasp_frames, object_features
 from geograspevo.geometry import voxel_representatives
 
@@ -865,20 +865,6 @@ def test_face_axis_is_the_direction_of_a_prism_s_side_faces(rng):
     assert _face_axis(side[:20], up) is None  # too few to tell
 
 
-def _cross_view(elevation_deg, azimuth_deg, distance, yaw_deg=30.0):
-    """Rendered: the flat cross of benchmarks/shapes.py (two 160 x 35 x 35 mm arms) turned
-    ``yaw_deg`` about the table normal; the scene and the camera's (eye, table2cam)."""
-    from benchmarks.shapes import EXTRA_SHAPES
-    from test_pipeline import _rendered_view
-
-    from conftest import table_camera
-
-    v, t = EXTRA_SHAPES["cross"]()
-    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
-    v = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return _rendered_view((v, t), elevation_deg, azimuth_deg, distance), table_camera(elevation_deg, azimuth_deg, distance)
-
-
 def test_a_lying_cross_seen_steeply_takes_an_arm_as_its_axis():
     """Seen along its diagonal, a cross's arms show their sides steeply and their tops broadly:
     over the voxels' 5 cm ball too few normals lie level to vote (the footprint's rectangle runs
@@ -886,11 +872,10 @@ def test_a_lying_cross_seen_steeply_takes_an_arm_as_its_axis():
     leaf (features.face_radius), and the axis is an arm's."""
     from geograspevo.features import _face_axis, _normal_support, _normals, face_radius, normal_radius
     from geograspevo.params import ObjectParams
-
-    scene, (eye, table2cam) = _cross_view(60.0, 30.0, 0.6)
-    up = table2cam @ [0.0, 0.0, 1.0]
     from geograspevo.pipeline import detect
 
+    scene, (_, table2cam) = cross_view(60.0, 30.0, 0.6)
+    up = table2cam @ [0.0, 0.0, 1.0]
     (cross,) = detect(scene, "paper-4f", seed=0).objects
     feats = object_features(scene.points[cross.indices], up, tip_size_mm=25)
     assert _face_axis(feats.normals, up) is None  # the voxels' own normals do not vote

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, table_camera, tabletop_scene
+from conftest import SAMPLES, assert_contacts_supported, assert_opposite_sides, cross_view, rendered_view, table_camera, tabletop_scene
 from geograspevo import detect, load_gripper, load_scene
 from geograspevo.errors import GeometryError
 from geograspevo.output import dumps, validate
@@ -456,33 +456,18 @@ def _solid_of_revolution(profile, n=64):
     return v, np.array(t)
 
 
-def _rendered_view(mesh, elevation_deg, azimuth_deg=30.0, distance=0.7, seed=0):
-    """A depth frame (0.5 mm noise at 1 m, growing with the square of the depth) of a mesh standing
-    on a table at z = 0, seen from ``distance`` at ``elevation_deg`` above the table."""
-    from geograspevo.io import Intrinsics, scene_from_depth
-    from geograspevo.synth import render_depth
-
-    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
-    eye, table2cam = table_camera(elevation_deg, azimuth_deg, distance)
-    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
-    depth, _, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in (mesh, table)], intr)
-    rng = np.random.default_rng(seed)
-    depth = np.where(depth > 0, depth + rng.normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
-    return scene_from_depth(depth, intr)
-
-
 @pytest.mark.parametrize("gripper_name, elevation", [("allegro", 75), ("shadow", 35)])
 def test_a_dome_whose_sides_face_up_too_steeply_gets_no_grasp(gripper_name, elevation):
     """An upside-down bowl (a frustum 150 mm wide at the table, 70 mm at its top, 55 mm high: its
     sides face up by 36 degrees, more than the 26.6-degree friction angle at mu = 0.5) cannot be
     lifted by a level squeeze. Before the slope check these views gave it a grasp. A can of the
     same height in the same views keeps its grasps, none dropped by the check."""
-    dome = _rendered_view(_solid_of_revolution([(0.075, 0.0), (0.035, 0.055)]), elevation)
+    dome = rendered_view(_solid_of_revolution([(0.075, 0.0), (0.035, 0.055)]), elevation)
     gripper = load_gripper(gripper_name)
     (obj,) = detect(dome, gripper, seed=0).objects
     assert obj.status == "no_grasp" and obj.rejected["slope"] > 0, (obj.status, obj.reason, obj.rejected)
     assert "face up or down by more than 32 degrees" in obj.reason, obj.reason
-    can = _rendered_view(_solid_of_revolution([(0.05, 0.0), (0.05, 0.055)]), elevation)
+    can = rendered_view(_solid_of_revolution([(0.05, 0.0), (0.05, 0.055)]), elevation)
     (obj,) = detect(can, gripper, seed=0).objects
     assert obj.status == "ok" and obj.rejected["slope"] == 0
 
@@ -556,7 +541,7 @@ def test_an_upright_bowl_seen_from_above_is_squeezed_across_its_rim(gripper_name
     outer wall, unseen, is parallel to the inner one just below the rim, so those normals are
     turned outwards (docs/algorithm.md section 4a, item 9); before that the
     fingers had no candidate ("object too small for this gripper") in these views."""
-    bowl = _rendered_view(_round_bowl(), elevation)
+    bowl = rendered_view(_round_bowl(), elevation)
     gripper = load_gripper(gripper_name)
     (obj,) = detect(bowl, gripper, seed=0).objects
     assert obj.status == "ok", obj.reason
@@ -624,11 +609,9 @@ def test_a_frame_wider_than_the_opening_at_its_plane_is_tried_on_the_part_that_f
     Moved along the axis onto the arm's outer half, the whole hand holds the arm across its
     35 mm: every contact on an arm's side face, beyond the other arm. Without the move, the
     hand closes diagonally over the inside corner between two arms."""
-    from test_features import _cross_view
-
     import geograspevo.pipeline as pipeline_module
 
-    scene, (eye, table2cam) = _cross_view(60.0, 30.0, 0.6)
+    scene, (eye, table2cam) = cross_view(60.0, 30.0, 0.6)
     c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
     arms = np.array([[c, s], [-s, c]])  # table frame -> the arms' frame
 
@@ -638,14 +621,15 @@ def test_a_frame_wider_than_the_opening_at_its_plane_is_tried_on_the_part_that_f
         contacts = np.array([x.position for x in cross.grasps[0].contacts]) @ table2cam + eye
         return cross.grasps[0].hypothesis, np.abs(contacts[:, :2] @ arms.T)
 
+    def one_arm(where):  # every contact on a side face of the same arm, 30 mm or more out along it
+        on_face = (np.abs(where - 0.0175) < 0.004) & (where[:, ::-1] > 0.03)
+        return bool(on_face.any(axis=1).all()) and len({int(np.argmax(row)) for row in on_face}) == 1
+
     hypothesis, where = grasp()
-    assert hypothesis == "primary"
-    on_face = (np.abs(where - 0.0175) < 0.004) & (where[:, ::-1] > 0.03)  # 35 mm out or more along the arm
-    assert on_face.any(axis=1).all(), where
-    assert len({int(np.argmax(row)) for row in on_face}) == 1, where  # one arm holds every contact
-    monkeypatch.setattr(pipeline_module, "hand_position", lambda *a, **k: None)
+    assert hypothesis == "primary" and one_arm(where), where
+    monkeypatch.setattr(pipeline_module, "hand_position", lambda *a, **k: None)  # no plane moved (nor any other)
     hypothesis, where = grasp()
-    assert hypothesis != "primary"
+    assert hypothesis != "primary" and not one_arm(where), where  # the faces of two arms, over their inside corner
 
 
 def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
@@ -679,6 +663,13 @@ def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
     assert _strokes_own_clear(positions, far, r).tolist() == [True]
     behind_finger = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), face(0.115)]), cache={})  # 55 mm beyond the finger's face
     assert _strokes_own_clear(positions, behind_finger, r).tolist() == [False]
+    # A wall seen only by its top edge (20 mm above the stroke, 9 mm beside it, x in [-0.06, -0.015]):
+    # the thumb's stroke passes the edge; with the table (z = -0.03), the wall below the edge stops it.
+    x = np.arange(-0.06, -0.015 + 1e-9, 0.001)
+    edge = np.c_[x, np.full(x.size, 0.009), np.full(x.size, 0.02)]
+    beside = SimpleNamespace(cloud=np.vstack([face(0.0), face(0.06), edge]), cache={})
+    assert _strokes_own_clear(positions, beside, r).tolist() == [True]
+    assert _strokes_own_clear(positions, beside, r, np.array([0.0, 0.0, 1.0, 0.03])).tolist() == [False]
 
 
 def test_the_stroke_filter_drops_a_grasp_whose_stroke_meets_the_object_with_or_without_a_table():
