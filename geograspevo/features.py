@@ -401,7 +401,9 @@ def _resting_axis(
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
-    face = None if normals is None else _face_axis(normals if face_normals is None else face_normals(), up)
+    face = None if normals is None else _face_axis(normals, up)
+    if face is None and normals is not None and face_normals is not None:  # too few level normals: sharper ones
+        face = _face_axis(face_normals(), up)
     if face is not None:  # a lying L-shape or cross: its PCA axis, or its hull's rectangle, runs diagonally between its arms
         sides = (face, np.cross(up, face))
         if all(abs(float(d @ a)) < np.cos(np.radians(FACE_NEW_DEG)) for d in sides for a in held):
