@@ -364,8 +364,8 @@ def _resting_axis(
     low tray does not stand it up): mixed pixels along a small object's foot trail
     behind it along the lines of sight, and made a 10 cm figurine 11 cm long.
 
-    ``face_normals``, if given, is called for the normals the side faces vote with (estimated
-    over a smaller ball: :func:`face_radius`); else ``normals`` vote.
+    ``face_normals``, if given, is called when ``normals`` do not vote, for sharper ones to vote
+    with (estimated over a smaller ball: :func:`face_radius`).
     """
     axes_fp, fill = _footprint_axes(points, up)
     if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
@@ -447,11 +447,9 @@ def object_features(
         small = face_radius(leaf, params)
 
         def face_normals() -> np.ndarray:
-            if small >= radius:
-                return normals
             return _normals(points, _normal_support(cloud, small, cache), small, centroid)[0]
 
-        major, upright = _resting_axis(points, up, cloud, normals, face_normals)
+        major, upright = _resting_axis(points, up, cloud, normals, face_normals if small < radius else None)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself
         if major[int(np.argmax(np.abs(major)))] < 0:
             major = -major

@@ -471,6 +471,18 @@ def grasp_object(
     retry: list = []
     wide = False  # the frame is a too-wide one's, moved
     windows = [(-0.25 * gripper.tip_size_m, 0.25 * gripper.tip_size_m)] + [(f.aperture_lo - tol, f.aperture_hi + tol) for f in gripper.fingers]
+
+    def queue_moved(frame, why: str, wide: bool) -> None:
+        """Retry ``frame`` with its plane where the whole hand finds the object, if that is
+        elsewhere (not for an object cut by the image border, whose extent is unknown)."""
+        if cut:
+            return
+        with timer("features"):
+            position = hand_position(features, frame, windows, gripper.max_opening_m)
+        if position is not None:
+            log.debug("object %d: %s frame %s, its plane to move %+.1f mm along the axis", object_id, frame.name, why, 1000.0 * (position - frame.middle))
+            retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, wide))
+
     while True:
         with timer("features"):
             if retry:  # built only when its turn comes: the one before may find the grasp
@@ -500,16 +512,8 @@ def grasp_object(
         note = _unrecorded if wide else reasons.append
         if frame.width > gripper.max_opening_m:
             note(f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m")
-            if not bare and not moved and not cut:  # it may fit elsewhere along its axis (a cross's arm)
-                with timer("features"):
-                    position = hand_position(features, frame, windows, gripper.max_opening_m)
-                if position is not None:
-                    log.debug(
-                        "object %d: %s frame wider than the opening, its plane to move %+.1f mm along the axis",
-                        object_id, frame.name, 1000.0 * (position - frame.middle),
-                    )
-                    moved_frame = lambda f=frame, x=position: shifted_frame(features, f, x, params.object)  # noqa: E731
-                    retry.append((moved_frame, False, True, True))
+            if not bare and not moved:  # it may fit elsewhere along its axis (a cross's arm)
+                queue_moved(frame, "wider than the opening", wide=True)
             continue
         if frame.width < MIN_WIDTH_M:
             note(f"{frame.name} width {frame.width * 1000:.1f} mm: the object is too thin to grasp")
@@ -571,13 +575,8 @@ def grasp_object(
         if legacy and fallback is None:
             fallback = (legacy, frame, frame_sides, frame_scores, feats, dict(rejected))
         if not bare and not moved:
-            with timer("features"):
-                # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
-                position = None if cut else hand_position(features, frame, windows, gripper.max_opening_m)
-            if position is not None:
-                log.debug("object %d: %s frame without a grasp, its plane to move %+.1f mm along the axis", object_id, frame.name, 1000.0 * (position - frame.middle))
-                moved_frame = lambda f=frame, x=position: shifted_frame(features, f, x, params.object)  # noqa: E731
-                retry.append((moved_frame, False, True, False))
+            # The plane may lie where the object narrows (a screwdriver's, between handle and shaft).
+            queue_moved(frame, "without a grasp", wide=False)
 
             def observed(f=frame):
                 """The completion may have misplaced the unseen side (a mirror plane off the true
