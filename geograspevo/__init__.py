@@ -31,6 +31,7 @@ _EXPORTS = {
     "grasp_object": "pipeline",
     "DetectParams": "params",
     "FilterParams": "params",
+    "VeilParams": "params",
     "PlaneParams": "params",
     "ClusterParams": "params",
     "ObjectParams": "params",

@@ -508,7 +508,7 @@ def _expected_fields(gripper, seed: int, params) -> dict[str, Any]:
             "max_opening_m": gripper.max_opening_m,
             "fingers": [gripper.thumb_name] + [f.name for f in gripper.fingers],
         },
-        "params": {"weights": weights.to_dict(), "top_k": params.top_k, "filter": dataclasses.asdict(params.filter)},
+        "params": {"weights": weights.to_dict(), "top_k": params.top_k, "filter": dataclasses.asdict(params.filter), "veil": dataclasses.asdict(params.veil)},
     }
 
 
@@ -1233,11 +1233,12 @@ def _raise_keyboard_interrupt(signum, frame):  # pragma: no cover - exercised by
     help="Run on this Dask scheduler's workers instead (needs geograspevo[dask]).",
 )
 @click.option("--no-split", is_flag=True, help="Plain Euclidean clusters: do not split touching or stacked objects.")
+@click.option("--keep-mixed-pixels", is_flag=True, help="Never re-cluster objects without a grasp without their mixed pixels (as detect).")
 @click.option("--no-timing", is_flag=True, help="timing_ms and ms as null, for byte-identical repeated runs.")
 @click.option("--overwrite", is_flag=True, help="Recompute inputs whose output already exists.")
 @click.pass_context
 def batch_command(
-    ctx, inputs, outdir, manifest, pattern, gripper, seed, top_k, workers, scheduler, no_split, no_timing, overwrite
+    ctx, inputs, outdir, manifest, pattern, gripper, seed, top_k, workers, scheduler, no_split, keep_mixed_pixels, no_timing, overwrite
 ):
     """Detect grasps in many scenes: one JSON per input in OUTDIR, plus OUTDIR/index.jsonl.
 
@@ -1250,7 +1251,7 @@ def batch_command(
     Exit codes: 0 every input ok, 2 some input failed (or invalid usage/configuration),
     3 internal error, 130 interrupted.
     """
-    from .params import ClusterParams, DetectParams
+    from .params import ClusterParams, DetectParams, VeilParams
 
     root = ctx.find_root().obj or {}
     if not inputs and not manifest:
@@ -1278,7 +1279,7 @@ def batch_command(
             outdir,
             gripper=gripper,
             seed=seed,
-            params=DetectParams(top_k=top_k, cluster=ClusterParams(split=not no_split)),
+            params=DetectParams(top_k=top_k, cluster=ClusterParams(split=not no_split), veil=VeilParams(enabled=not keep_mixed_pixels)),
             timing=not no_timing,
             overwrite=overwrite,
             workers=workers,

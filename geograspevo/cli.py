@@ -186,11 +186,12 @@ def _summary(result) -> str:
 @click.option("--contact-model", type=click.Choice(["soft", "point"]), default="soft", show_default=True, help="Contact model of the quality metrics.")
 @click.option("--friction", type=click.FloatRange(min=0, min_open=True, max=5), help="Friction coefficient (default: the gripper's, else 0.5).")
 @click.option("--no-split", is_flag=True, help="Plain Euclidean clusters: do not split touching or stacked objects (docs/algorithm.md, section 1).")
+@click.option("--keep-mixed-pixels", is_flag=True, help="Never cluster a depth image's objects again without its mixed pixels (the veil between an edge and the background) when they get no grasp.")
 @click.option("--no-timing", is_flag=True, help="Write timing_ms as null, for byte-identical repeated runs.")
 @click.pass_context
 @_guarded
 def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, top_k, weights, box, viz, viz_stages,
-           sort_by, pose_convention, keep_colliding, contact_model, friction, no_split, no_timing):
+           sort_by, pose_convention, keep_colliding, contact_model, friction, no_split, keep_mixed_pixels, no_timing):
     """Find objects in SOURCE and rank grasps for each; JSON to -o or stdout.
 
     SOURCE is a .ply, .pcd, .xyz or .npy cloud, a depth image (.png/.tif, with --intrinsics),
@@ -199,7 +200,7 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
     from .gripper import load_gripper
     from .io import load_scene
     from .output import dumps, write_atomic
-    from .params import ClusterParams, DetectParams, FilterParams
+    from .params import ClusterParams, DetectParams, FilterParams, VeilParams
     from .pipeline import detect as run_detect
 
     spec = load_gripper(gripper)
@@ -211,6 +212,7 @@ def detect(ctx, source, color, intrinsics, depth_unit, gripper, output, seed, to
         contact_model=contact_model,
         friction=friction,
         cluster=ClusterParams(split=not no_split),
+        veil=VeilParams(enabled=not keep_mixed_pixels),
     )
     if box:
         lo_hi = _parse_floats(box, 6, "--box")

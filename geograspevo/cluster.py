@@ -42,7 +42,7 @@ class Cluster:
 
 
 def euclidean_clusters(
-    points: np.ndarray, params: ClusterParams = ClusterParams(), plane: np.ndarray | None = None
+    points: np.ndarray, params: ClusterParams = ClusterParams(), plane: np.ndarray | None = None, veils: np.ndarray | None = None
 ) -> tuple[list[Cluster], int]:
     """Split (N, 3) points (m, camera frame) into objects.
 
@@ -54,8 +54,14 @@ def euclidean_clusters(
     normal towards the camera), two more steps follow: the inside of a cup or bowl, seen over a
     rim the sensor missed, joins its wall even across a gap (``_join_insides``), and a low sliver
     at an object's foot joins the object (``_absorb_slivers``). Apart from the first of these, a
-    cluster never spans two Euclidean components. Clusters are ordered by size, largest first,
-    ties by their smallest point index.
+    cluster never spans two Euclidean components. Given ``veils`` too, (V, 2) indices into
+    ``points`` of the near and far ends of the mixed-pixel veils the filter dropped
+    (``filtering.veil_points``), two pieces that at least ``VEIL_MIN_LINKS`` veils ran between
+    join when the far one does not rise above the near one's top by more than
+    ``container_margin`` but reaches its upper half (what it stands on does not), and
+    ``container_overlap`` of its footprint lies within ``tolerance`` of the near one's
+    footprint hull: an object's own inside seen past its rim (a dish, a box).
+    Clusters are ordered by size, largest first, ties by their smallest point index.
 
     Returns
     -------
@@ -86,7 +92,58 @@ def euclidean_clusters(
         plane = plane / np.linalg.norm(plane[:3])  # any scale in, heights in metres out
         voxel_label = _join_insides(centres, counts, between, voxel_label, plane, params)
         voxel_label = _absorb_slivers(centres, counts, between, voxel_label, plane, params)
+        if veils is not None and len(veils):
+            voxel_label = _join_veiled(centres, counts, inverse[np.asarray(veils, dtype=np.int64)], voxel_label, plane, params)
     return _clusters(points, voxel_label[inverse], params)
+
+
+VEIL_MIN_LINKS = 3  # mixed-pixel veils that must run between two pieces for them to join
+
+
+def _join_veiled(
+    centres: np.ndarray, counts: np.ndarray, ends: np.ndarray, label: np.ndarray, plane: np.ndarray, params: ClusterParams
+) -> np.ndarray:
+    """Join two pieces that at least ``VEIL_MIN_LINKS`` veils ran between (``ends``: (V, 2)
+    voxels of each veil's near and far end) when the far piece does not rise above the near
+    one's top by more than ``container_margin`` but reaches its upper half, and
+    ``container_overlap`` of its footprint lies within ``tolerance`` of the near one's
+    footprint hull: see :func:`euclidean_clusters`."""
+    near, far = label[ends[:, 0]], label[ends[:, 1]]
+    x = near != far
+    if not x.any():
+        return label
+    n_labels = int(label.max()) + 1
+    pair, n_links = np.unique(near[x] * n_labels + far[x], return_counts=True)
+    near, far = np.divmod(pair[n_links >= VEIL_MIN_LINKS], n_labels)
+    if not near.size:
+        return label
+    order, starts = _groups(label, n_labels)
+    height = signed_distance(centres, plane)
+    top = _tops(height, order, starts, np.unique(np.r_[near, far]))
+    flat = project_2d(centres, plane)
+    join = [
+        (a, b)
+        for a, b in zip(near.tolist(), far.tolist())
+        if top[b] <= top[a] + params.container_margin
+        and top[b] > 0.5 * (np.percentile(height[order[starts[a] : starts[a + 1]]], 2) + top[a])
+        and _inside_footprint(flat[order[starts[b] : starts[b + 1]]], flat[order[starts[a] : starts[a + 1]]], params)
+    ]
+    if not join:
+        return label
+    return _components(n_labels, np.array(join))[label]
+
+
+def _inside_footprint(inner: np.ndarray, outer: np.ndarray, params: ClusterParams) -> bool:
+    """Whether ``container_overlap`` of the (K, 2) points ``inner`` lie within ``tolerance`` of
+    the convex hull of the (M, 2) points ``outer`` (in the table's plane)."""
+    if len(outer) < 3:
+        return False
+    try:
+        facets = ConvexHull(outer).equations  # (F, 3): inside where a x + b y + c <= 0 for all
+    except QhullError:  # a collinear footprint encloses nothing
+        return False
+    inside = np.all(inner @ facets[:, :2].T + facets[:, 2] <= params.tolerance, axis=1)
+    return bool(inside.mean() >= params.container_overlap)
 
 
 def convex_segments(
@@ -320,7 +377,11 @@ def _join_insides(
     camera sees over the rim, which depth sensors often miss: the two become one. Pieces need
     not touch: a bowl's inside and outside are often centimetres apart in the cloud. An object
     standing in or on another rises above it and stays apart; one beside a can lies outside its
-    circle. The same holds for a piece of less than ``container_small_share`` of another's
+    circle. A wall seen from the side shows a crescent whose footprint a circle fits badly,
+    but its rim (the centres within ``container_rim_band`` of its top) is a circle's arc: a
+    piece with ``container_overlap`` of its footprint inside that circle joins too if it also
+    reaches the wall's upper half (its top above the midpoint of the wall's 2nd and 98th height
+    percentiles; what the wall stands on does not). The same holds for a piece of less than ``container_small_share`` of another's
     points that touches it (shares a pair) and lies inside the convex hull of its footprint,
     whatever its shape: a sliver of a bowl's bottom cut off at the concave crease where it meets
     the wall. A wall must be object-sized (:func:`_object_sized`) and hold at least
@@ -332,7 +393,8 @@ def _join_insides(
     order, starts = _groups(label, n_labels)
     voxels = np.diff(starts)
     pieces = [k for k in range(n_labels) if size[k] >= params.min_points]
-    top = _tops(signed_distance(centres, plane), order, starts, pieces)
+    height = signed_distance(centres, plane)
+    top = _tops(height, order, starts, pieces)
     sized = _object_sized(centres, counts, label, params, order, starts)
     a, b = label[pairs[:, 0]], label[pairs[:, 1]]
     touching = set(zip(a[a != b].tolist(), b[a != b].tolist()))
@@ -344,6 +406,15 @@ def _join_insides(
         lower = [k for k in pieces if k != wall and top[k] <= top[wall] + params.container_margin]
         small = [k for k in lower if size[k] < params.container_small_share * size[wall] and ((k, wall) in touching or (wall, k) in touching)]
         centre, radius, rms = fit_circle(foot)
+        wall_height = height[order[starts[wall] : starts[wall + 1]]]
+        rim = foot[wall_height >= top[wall] - params.container_rim_band]
+        if len(rim) >= params.region_min_voxels:
+            rim_centre, rim_radius, rim_rms = fit_circle(rim)
+            if 0 < rim_radius <= params.container_radius_max and rim_rms <= params.container_roundness * rim_radius:
+                middle = 0.5 * (np.percentile(wall_height, 2) + top[wall])
+                inside = np.sum((flat - rim_centre) ** 2, axis=1) <= (rim_radius + params.voxel) ** 2
+                share = np.bincount(label, weights=inside, minlength=n_labels) / np.maximum(voxels, 1)
+                join += [(wall, k) for k in lower if share[k] >= params.container_overlap and top[k] > middle]
         if radius <= params.container_radius_max and rms <= params.container_roundness * radius:
             inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
         elif small and len(foot) >= 3:

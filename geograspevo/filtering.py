@@ -1,12 +1,18 @@
-"""Band-pass (pass-through) filter: keep the points inside a box of the camera frame."""
+"""The first stage: keep the points inside a box of the camera frame (band-pass), and drop a
+depth image's mixed pixels (the veil strung between a foreground edge and the background)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .params import FilterParams
+from .params import FilterParams, VeilParams
 
-__all__ = ["band_pass"]
+__all__ = ["band_pass", "veil_points"]
+
+# Image directions (row step, column step) along which a veil is looked for, and the neighbour
+# reaches: a veil one to three pixels wide is crossed at reach 2.
+_DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))
+_REACHES = (1, 2)
 
 
 def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.ndarray:
@@ -24,3 +30,106 @@ def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.n
             & (p[:, 2] >= params.z_min)
             & (p[:, 2] <= params.z_max)
         )
+
+
+def veil_points(
+    points: np.ndarray, pixels: np.ndarray, width: int, height: int, params: VeilParams = VeilParams(), where: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The mixed pixels among (N, 3) points seen from the origin, and what each one joined.
+
+    Parameters
+    ----------
+    points : (N, 3) float64
+        Camera optical frame, metres.
+    pixels : (N,) int64
+        Flat pixel index ``v * width + u`` of each point (distinct); pixels without a point are invalid.
+    width, height : int
+        The image grid.
+    params : VeilParams
+    where : (N,) bool, optional
+        Only these points may be mixed pixels (all others are still their neighbours): the
+        pipeline asks about the points above the table only.
+
+    Returns
+    -------
+    veil : (N,) bool
+        The mixed pixels.
+    links : (V, 2) int64
+        For each of them (in index order), the two points its veil runs between, the nearer to
+        the camera first: the cluster stage rejoins an object's own surfaces that only the veil
+        joined (a container's inside seen over its rim, ``cluster.euclidean_clusters``).
+
+    Notes
+    -----
+    A depth sensor's pixel that covers both an object's edge and the background behind it
+    returns a depth in between (time of flight, stereo matching and structured light alike): a
+    veil of such points strung along the line of sight joins the object to whatever lies behind
+    it within the clustering tolerance. A point ``P`` is one when, for one direction and reach
+    ``k``, its neighbours ``A = P(-k)`` and ``B = P(+k)`` are both valid, ``|B - A| > min_jump``,
+    the angle between ``B - A`` and the line of sight through ``P`` is below ``max_angle_deg``,
+    and ``min(|P - A|, |P - B|) > min_gap``. A true surface meets that angle only when seen at
+    more than ``90 - max_angle_deg`` degrees of incidence; a point of the edge itself lies
+    within the noise of its neighbour on the edge's side, so it stays.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    pixels = np.asarray(pixels, dtype=np.int64)
+    n = points.shape[0]
+    widest = np.zeros(n)  # the widest jump found across each point, 0 for none
+    ends = np.full((n, 2), -1, dtype=np.int64)
+    if not params.enabled or n < 3:
+        return widest > 0, ends[:0]
+    width, height = int(width), int(height)
+    owner = np.full(width * height, -1, dtype=np.int64)  # the point of each pixel
+    owner[pixels] = np.arange(n)
+    owner = owner.reshape(height, width)
+    # The depth image in float32 for a first test (on views, no copies); the exact 3-D test in
+    # float64 on the few pixels that pass it.
+    depth = np.full(width * height, np.nan, dtype=np.float32)
+    depth[pixels] = points[:, 2]
+    depth = depth.reshape(height, width)
+    asked = np.zeros(width * height, dtype=bool)
+    asked[pixels if where is None else pixels[np.asarray(where, dtype=bool)]] = True
+    asked = asked.reshape(height, width)
+    rows, cols = np.flatnonzero(asked.any(axis=1)), np.flatnonzero(asked.any(axis=0))
+    if rows.size == 0:
+        return widest > 0, ends[:0]
+    length2 = np.einsum("ij,ij->i", points, points)
+    cos_max = np.cos(np.radians(params.max_angle_deg))
+    sin_max = np.sin(np.radians(params.max_angle_deg))
+    # A veil segment has |B_z - A_z| >= |B - A| (cos_max r_z - sin_max) for the rays' smallest
+    # z component r_z (with a margin for the float32 depths).
+    rz = float(np.sqrt(np.min(np.divide(points[:, 2] ** 2, length2, out=np.ones(n), where=length2 > 0))))
+    bound = params.min_jump * max(cos_max * rz - sin_max, 0.0) * (1.0 - 1e-4) - 1e-6
+    for dv, du in _DIRECTIONS:
+        for k in _REACHES:
+            r0, r1 = max(k * abs(dv), int(rows[0])), min(height - k * abs(dv), int(rows[-1]) + 1)
+            c0, c1 = max(k * abs(du), int(cols[0])), min(width - k * abs(du), int(cols[-1]) + 1)
+            if r1 <= r0 or c1 <= c0:
+                continue
+            before = depth[r0 - k * dv : r1 - k * dv, c0 - k * du : c1 - k * du]
+            after = depth[r0 + k * dv : r1 + k * dv, c0 + k * du : c1 + k * du]
+            with np.errstate(invalid="ignore"):
+                jump = np.abs(after - before) > bound  # False where either is invalid (NaN)
+            jump &= asked[r0:r1, c0:c1]
+            v, u = np.nonzero(jump)
+            if v.size == 0:
+                continue
+            v += r0
+            u += c0
+            idx = owner[v, u]
+            a, b = owner[v - k * dv, u - k * du], owner[v + k * dv, u + k * du]
+            pa, pb, p = points[a], points[b], points[idx]
+            s = pb - pa
+            span = np.linalg.norm(s, axis=1)
+            along = np.abs(np.einsum("ij,ij->i", s, p)) / np.sqrt(np.maximum(length2[idx], 1e-300))  # along the line of sight
+            gap = np.minimum(np.linalg.norm(p - pa, axis=1), np.linalg.norm(p - pb, axis=1))
+            # Of the directions and reaches that find a point on a veil, the widest jump names its
+            # ends (a narrower one may end on the veil itself).
+            found = (span > params.min_jump) & (along > cos_max * span) & (gap > params.min_gap) & (span > widest[idx])
+            hit = idx[found]
+            widest[hit] = span[found]
+            near_first = (pa[found] ** 2).sum(axis=1) <= (pb[found] ** 2).sum(axis=1)
+            ends[hit, 0] = np.where(near_first, a[found], b[found])
+            ends[hit, 1] = np.where(near_first, b[found], a[found])
+    veil = widest > 0
+    return veil, ends[veil]

@@ -15,6 +15,7 @@ from .errors import ConfigError
 
 __all__ = [
     "FilterParams",
+    "VeilParams",
     "PlaneParams",
     "ClusterParams",
     "ObjectParams",
@@ -69,6 +70,38 @@ class FilterParams:
                     raise ConfigError(f"band-pass {name}: expected a finite number of metres, got {value!r}")
             if not lo < hi:
                 raise ConfigError(f"band-pass {axis}: min {lo} must be below max {hi}")
+
+
+@dataclass(frozen=True)
+class VeilParams:
+    """Mixed (flying) pixels of a depth image: pixels whose depth lies between a foreground edge
+    and the background behind it, strung along the line of sight (docs/algorithm.md, section 1).
+
+    A pixel is one when, in one of four image directions (row, column, both diagonals) and for a
+    neighbour ``reach`` of 1 or 2 pixels, the two neighbours on either side of it are more than
+    ``min_jump`` apart, the line joining them is within ``max_angle_deg`` of the pixel's line of
+    sight (a surface seen that obliquely is no surface: more than 80 degrees of incidence), and
+    the pixel is more than ``min_gap`` from each of them (a point of the edge itself stays).
+    For depth images and organised clouds seen from the origin: a cluster that gets no grasp is
+    clustered again without its mixed pixels, and its pieces replace it when there are two or
+    more. ``enabled=False`` never does.
+    """
+
+    enabled: bool = True
+    max_angle_deg: float = 10.0
+    min_jump: float = 0.02  # m
+    min_gap: float = 0.01  # m
+
+    def __post_init__(self) -> None:
+        _check_kinds(self, "veil ")
+        if not (_finite_number(self.max_angle_deg) and 0 < self.max_angle_deg < 45):
+            raise ConfigError(f"veil max_angle_deg: expected a number of degrees in (0, 45), got {self.max_angle_deg!r}")
+        for name in ("min_jump", "min_gap"):
+            value = getattr(self, name)
+            if not (_finite_number(value) and value > 0):
+                raise ConfigError(f"veil {name}: expected a positive number of metres, got {value!r}")
+        if not self.min_gap < self.min_jump:
+            raise ConfigError(f"veil min_gap {self.min_gap} must be below min_jump {self.min_jump}")
 
 
 @dataclass(frozen=True)
@@ -130,12 +163,13 @@ class ClusterParams:
     container_radius_max: float = 0.15  # ...of at most this radius, m
     container_overlap: float = 0.85  # a piece with this share of its footprint in that circle...
     container_margin: float = 0.02  # ...and its top not above the wall's by more than this (m) is its inside
+    container_rim_band: float = 0.01  # or the wall's rim (its centres this far below its top, m) fits such a circle and the piece reaches the wall's upper half
     container_small_share: float = 0.1  # a piece of fewer points than this share of another's, in its footprint hull and not above it, too
     sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
 
     def __post_init__(self) -> None:
         _check_kinds(self, "cluster.")
-        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "sliver_height", "max_extent"):
+        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "container_rim_band", "sliver_height", "max_extent"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
         for name in ("boundary_vote", "container_overlap", "container_small_share", "region_curvature_max", "container_roundness"):
@@ -221,6 +255,7 @@ class DetectParams:
     """All stage parameters of one :func:`geograspevo.detect` run."""
 
     filter: FilterParams = field(default_factory=FilterParams)
+    veil: VeilParams = field(default_factory=VeilParams)
     plane: PlaneParams = field(default_factory=PlaneParams)
     cluster: ClusterParams = field(default_factory=ClusterParams)
     object: ObjectParams = field(default_factory=ObjectParams)
@@ -234,7 +269,7 @@ class DetectParams:
 
     def __post_init__(self) -> None:
         _check_kinds(self, "")
-        for name, cls in (("filter", FilterParams), ("plane", PlaneParams), ("cluster", ClusterParams), ("object", ObjectParams)):
+        for name, cls in (("filter", FilterParams), ("veil", VeilParams), ("plane", PlaneParams), ("cluster", ClusterParams), ("object", ObjectParams)):
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name}: expected {cls.__name__}, got {type(getattr(self, name)).__name__}")
         if self.weights is not None and not isinstance(self.weights, RankingWeights):

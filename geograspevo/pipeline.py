@@ -11,16 +11,17 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .candidates import side_candidates
-from .cluster import euclidean_clusters
+from .cluster import Cluster, euclidean_clusters
 from .collision import (
     CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, columns_clear, hidden_by_others, objects_clear, outside_view, own_clear, own_columns, own_points,
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
 from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, with_outline
-from .filtering import band_pass
+from .filtering import band_pass, veil_points
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
 from .params import TERM_NAMES, DetectParams, RankingWeights
@@ -720,6 +721,33 @@ def _seen_through(plane: Plane, points: np.ndarray) -> np.ndarray:
     return between & plane.footprint_inside(np.where(between[:, None], crossing, 0.0), -_SEEN_THROUGH_INSET_M)
 
 
+def _organised(scene: Scene) -> bool:
+    """Whether the points know their pixels on a grid of known size (a depth image, an organised cloud)."""
+    return (
+        scene.pixels is not None
+        and scene.intrinsics is not None
+        and scene.pixels.shape[0] == scene.points.shape[0]
+        and (scene.pixels.size == 0 or int(scene.pixels.max()) < scene.intrinsics.width * scene.intrinsics.height)
+    )
+
+
+def _veil_finder(points: np.ndarray, scene: Scene, params: DetectParams):
+    """A function of (M,) indices into ``points`` (the candidates above the table) giving the
+    mixed pixels among them, (M,) bool, and their veils' near and far ends as (V, 2) positions
+    in the same indices (-1 for an end not among them): ``filtering.veil_points``."""
+    n = points.shape[0]
+
+    def find(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        where = np.zeros(n, dtype=bool)
+        where[idx] = True
+        veil, ends = veil_points(points, scene.pixels, scene.intrinsics.width, scene.intrinsics.height, params.veil, where)
+        position = np.full(n + 1, -1, dtype=np.int64)  # the last entry maps -1 to -1
+        position[idx] = np.arange(idx.size)
+        return veil[idx], position[ends]  # veil's points are all among idx, in index order like ends
+
+    return find
+
+
 def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer) -> tuple[np.ndarray, list, int]:
     """The points standing on the plane (indices into ``kept``) and their clusters."""
     with timer("plane"):
@@ -731,6 +759,37 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
     with timer("cluster"):
         clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None)
     return cand_idx, clusters, n_small
+
+
+def _veil_free_pieces(members: np.ndarray, points: np.ndarray, veils, cluster_params, plane: Plane | None) -> list[Cluster] | None:
+    """A cluster without a grasp clustered again without its mixed pixels (:func:`_veil_finder`).
+
+    ``members`` (M,) are its points, sorted indices into ``points``. Returns the pieces (their
+    ``indices`` a sorted subset of ``members``, their status that of the new clustering) when
+    there are at least two: each mixed pixel goes to the piece of its nearest point within the
+    clustering tolerance, the edge it blurs; the others, and the points of pieces too small to
+    be objects, go to none. None when there are fewer.
+    """
+    mask, ends = veils(members)
+    if not mask.any():
+        return None
+    solid, mixed = members[~mask], members[mask]
+    position = np.full(members.size + 1, -1, dtype=np.int64)  # over the members; the last entry maps -1 to -1
+    position[np.flatnonzero(~mask)] = np.arange(solid.size)
+    links = position[ends]
+    links = links[(links >= 0).all(axis=1)]
+    clusters, _ = euclidean_clusters(points[solid], cluster_params, plane.coefficients if plane is not None else None, links)
+    if len(clusters) < 2:
+        return None
+    owner = np.full(solid.size + 1, -1, dtype=np.int64)  # the last entry: no neighbour found
+    for k, c in enumerate(clusters):
+        owner[c.indices] = k
+    _, nearest = cKDTree(points[solid], balanced_tree=False, compact_nodes=False).query(points[mixed], distance_upper_bound=cluster_params.tolerance)
+    mixed_owner = owner[nearest]
+    return [
+        dataclasses.replace(c, indices=np.sort(np.concatenate([solid[c.indices], mixed[mixed_owner == k]])))
+        for k, c in enumerate(clusters)
+    ]
 
 
 def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plane: Plane, params: DetectParams, seed: int) -> Plane | None:
@@ -805,6 +864,7 @@ def detect(
     if points.shape[0] == 0:
         raise GeometryError("the scene has no finite points", source=scene.path)
 
+    veils = None
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
             warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
@@ -813,6 +873,8 @@ def detect(
         else:
             filtered = np.flatnonzero(band_pass(points, params.filter))
             camera_frame = True
+            if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
+                veils = _veil_finder(points, scene, params)
     if filtered.size == 0:
         raise GeometryError(
             f"no point lies inside the band-pass box (x {params.filter.x_min}..{params.filter.x_max}, "
@@ -857,7 +919,6 @@ def detect(
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
-    objects = []
     n_off_table = 0
     on_table = list(clusters)
     if plane is not None and clusters:  # one footprint test for all the cluster centres
@@ -872,30 +933,47 @@ def detect(
         obstacles = Obstacles.build(
             plane.coefficients if plane is not None else None, kept[cand_idx[::step]], owner[::step]
         )
-    for cluster in on_table:
-        idx = filtered[cand_idx[cluster.indices]]
+
+    def object_result(cluster: Cluster, idx: np.ndarray, object_id: int, obstacles: Obstacles) -> ObjectResult:
         cloud = points[idx]
-        object_id = len(objects)
         if cluster.status != "ok":
-            objects.append(
-                ObjectResult(
-                    id=object_id,
-                    n_points=cluster.n_points,
-                    centroid=cloud.mean(axis=0),
-                    major_axis=None,
-                    extent_m=float(np.linalg.norm(cloud.max(axis=0) - cloud.min(axis=0))),
-                    status="no_grasp",
-                    reason=f"cluster too large to be an object: {cluster.reason}",
-                    grasps=(),
-                    indices=idx,
-                )
+            return ObjectResult(
+                id=object_id,
+                n_points=int(idx.size),
+                centroid=cloud.mean(axis=0),
+                major_axis=None,
+                extent_m=float(np.linalg.norm(cloud.max(axis=0) - cloud.min(axis=0))),
+                status="no_grasp",
+                reason=f"cluster too large to be an object: {cluster.reason}",
+                grasps=(),
+                indices=idx,
             )
-            continue
         result = grasp_object(
             cloud, up, gripper, weights, params, object_id, timer,
             plane=plane.coefficients if plane is not None else None, obstacles=obstacles, intrinsics=scene.intrinsics,
         )
-        objects.append(dataclasses.replace(result, indices=idx))
+        return dataclasses.replace(result, indices=idx)
+
+    members = [filtered[cand_idx[c.indices]] for c in on_table]
+    objects = [object_result(c, idx, k, obstacles) for k, (c, idx) in enumerate(zip(on_table, members))]
+    if veils is not None:  # a cluster without a grasp may be two objects welded by mixed pixels
+        with timer("cluster"):
+            pieces = {k: _veil_free_pieces(np.sort(members[k]), points, veils, cluster_params, plane) for k, o in enumerate(objects) if o.status != "ok"}
+            pieces = {k: v for k, v in pieces.items() if v is not None}
+        if pieces:
+            log.info("%d clusters without a grasp split where mixed pixels joined them", len(pieces))
+            entries = [(k, piece) for k in range(len(objects)) for piece in (pieces[k] if k in pieces else [None])]
+            with timer("cluster"):
+                position = np.full(points.shape[0], -1, dtype=np.int64)
+                position[filtered[cand_idx]] = np.arange(cand_idx.size)
+                owner = np.full(cand_idx.size, -1, dtype=np.int64)
+                for new_id, (k, piece) in enumerate(entries):
+                    owner[position[members[k] if piece is None else piece.indices]] = new_id
+                obstacles = Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[::step]], owner[::step])
+            objects = [
+                dataclasses.replace(objects[k], id=new_id) if piece is None else object_result(piece, piece.indices, new_id, obstacles)
+                for new_id, (k, piece) in enumerate(entries)
+            ]
     if n_off_table:
         log.info("%d clusters off the table's footprint ignored", n_off_table)
     if not objects:
@@ -922,6 +1000,7 @@ def detect(
             "contact_model": params.contact_model,
             "friction": _friction(params, gripper),
             "filter": dataclasses.asdict(params.filter),
+            "veil": dataclasses.asdict(params.veil),
         },
         plane=plane.to_dict() if plane is not None else None,
         objects=tuple(objects),

@@ -123,12 +123,13 @@ def tabletop_scene(rng: np.random.Generator, objects=("box", "cylinder"), spacin
     return cam, np.concatenate(labels)
 
 
-def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float = 0.005, angle: float = 0.01, up=None) -> None:
+def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float = 0.005, angle: float = 0.01, up=None, occluders: np.ndarray | None = None) -> None:
     """Every observed contact is within ``max_gap`` of an observed point (off a rim: moved down
     by less than that); every completed contact (``observed`` False) lies on the unseen side,
     no farther from the observed points than the object is wide: behind an observed point of
-    the object on its line of sight from the camera at the origin, or (moved off a rim, with the
-    table normal ``up`` given) straight under an observed point, within ``max_gap`` of its vertical."""
+    the object (or of ``occluders``, the scene's other points, when given) on its line of sight
+    from the camera at the origin, or (moved off a rim, with the table normal ``up`` given)
+    straight under an observed point of the object, within ``max_gap`` of its vertical."""
     pos = np.array([c.position for c in grasp.contacts])
     observed = np.array([c.observed for c in grasp.contacts])
     d = np.min(np.linalg.norm(object_points[None, :, :] - pos[:, None, :], axis=2), axis=1)
@@ -137,8 +138,9 @@ def assert_contacts_supported(grasp, object_points: np.ndarray, max_gap: float =
     size = float(np.linalg.norm(np.ptp(object_points, axis=0)))
     for q in pos[~observed]:
         assert d[~observed].max() <= size
-        rng = np.linalg.norm(object_points, axis=1)
-        cos = (object_points @ q) / (rng * np.linalg.norm(q))
+        seen = object_points if occluders is None else np.vstack([object_points, occluders])
+        rng = np.linalg.norm(seen, axis=1)
+        cos = (seen @ q) / (rng * np.linalg.norm(q))
         on_ray = cos >= np.cos(angle)
         hidden = np.any(rng[on_ray] < np.linalg.norm(q))
         if not hidden and up is not None:

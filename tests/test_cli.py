@@ -148,3 +148,17 @@ def test_no_split_gives_plain_euclidean_clusters(runner, tmp_path, rng):
     assert result.exit_code == 0, result.output
     (written,) = [p for p in (tmp_path / "out").glob("*.json")]
     assert len(json.loads(written.read_text())["objects"]) == 1
+
+
+def test_keep_mixed_pixels_reaches_detect(runner):
+    """The flag reaches detect() (the JSON says which). On the synthetic sample every object
+    gets a grasp, so no cluster is clustered again either way: the same objects (the retry
+    itself: tests/test_pipeline.py)."""
+    counts = {}
+    for flag in ([], ["--keep-mixed-pixels"]):
+        result = runner.invoke(main, ["detect", str(SAMPLE), "--no-timing", *flag])
+        assert result.exit_code == 0, result.output
+        data = json.loads(result.stdout)
+        assert data["params"]["veil"]["enabled"] is not bool(flag)
+        counts[bool(flag)] = [o["n_points"] for o in data["objects"]]
+    assert counts[False] == counts[True]

@@ -235,3 +235,58 @@ def test_a_pen_is_one_cluster(rng, azimuth):
     """A lying pen (6 mm radius, 14 cm): a thin curved strip in view, one object."""
     points, _, plane = _view([_lying_can(0.006, 0.14)], rng, azimuth_deg=azimuth, elevation_deg=55, distance=0.6)
     assert [c.n_points for c in euclidean_clusters(points, ClusterParams(), plane)[0]] == [points.shape[0]]
+
+
+def _walled_tray(floor_height=0.03, floor_shift=(0.0, 0.0), spacing=0.003):
+    """Table-frame points (z up) of a corner of a large tray: its front wall (y = -0.04, x from
+    -0.2 to 0.2) and right wall (x = 0.2, y up to 0.2), outer faces, 5 cm high (too large for a
+    round wall), and a floor patch inside the corner, 2 cm from both walls: two Euclidean
+    components. Returns (wall, floor)."""
+    s = np.arange(-0.2, 0.2 + 1e-9, spacing)
+    t = np.arange(-0.04, 0.2 + 1e-9, spacing)
+    z = np.arange(0.0, 0.05 + 1e-9, spacing)
+    front = np.array([[x, -0.04, h] for x in s for h in z])
+    side = np.array([[0.2, y, h] for y in t for h in z])
+    fx = np.arange(0.08, 0.18 + 1e-9, spacing) + floor_shift[0]
+    fy = np.arange(-0.02, 0.06 + 1e-9, spacing) + floor_shift[1]
+    floor = np.array([[x, y, floor_height] for x in fx for y in fy])
+    return np.vstack([front, side]), floor
+
+
+def _tray_clusters(floor_height=0.03, floor_shift=(0.0, 0.0), veiled=True):
+    """Clusters of the tray seen from the front and above, with five veils from the front wall's
+    top edge to the floor's front edge when ``veiled``; the number of wall points."""
+    from conftest import table_camera
+
+    wall, floor = _walled_tray(floor_height, floor_shift)
+    eye, table2cam = table_camera(45.0, -90.0, 0.7)
+    points = (np.vstack([wall, floor]) - eye) @ table2cam.T
+    normal = table2cam @ [0, 0, 1.0]
+    plane = np.r_[normal, normal @ (table2cam @ eye)]
+    top_edge = np.flatnonzero((np.abs(wall[:, 1] + 0.04) < 1e-9) & (wall[:, 2] > wall[:, 2].max() - 1e-9) & (np.abs(wall[:, 0] - 0.13) < 0.02))[:5]
+    floor_edge = wall.shape[0] + np.flatnonzero(np.abs(floor[:, 1] - floor[:, 1].min()) < 1e-9)[: len(top_edge)]
+    veils = np.stack([top_edge, floor_edge], axis=1) if veiled else None
+    clusters, _ = euclidean_clusters(points, ClusterParams(), plane, veils)
+    return clusters, wall.shape[0]
+
+
+def test_veils_rejoin_an_inside_that_only_they_joined_to_its_wall():
+    """What the mixed-pixel filter dropped still says which pieces were one surface seen past its
+    edge: the floor inside the tray joins the walls (below their top, above their middle, in
+    their footprint); without the veils it stays apart."""
+    clusters, n_wall = _tray_clusters(veiled=False)
+    owners = [set(np.unique(c.indices >= n_wall).tolist()) for c in clusters]
+    assert {True} in owners  # the floor on its own
+    clusters, n_wall = _tray_clusters()
+    floor_cluster = [c for c in clusters if (c.indices >= n_wall).any()]
+    assert len(floor_cluster) == 1 and (floor_cluster[0].indices < n_wall).any()
+
+
+@pytest.mark.parametrize(
+    "floor_height, floor_shift",
+    [(0.08, (0.0, 0.0)), (0.01, (0.0, 0.0)), (0.03, (-0.3, 0.1))],
+    ids=["rises above the walls", "below their middle", "outside their footprint"],
+)
+def test_veils_do_not_join_what_is_no_inside(floor_height, floor_shift):
+    clusters, n_wall = _tray_clusters(floor_height, floor_shift)
+    assert all(not ((c.indices >= n_wall).any() and (c.indices < n_wall).any()) for c in clusters)

@@ -793,3 +793,98 @@ def test_a_gap_on_the_far_side_is_not_reported_as_an_object_too_small():
     assert "no observed point" in gap and "too small" not in gap, gap
     short = reason(yy > -0.02)
     assert "too small for this gripper" in short, short
+
+
+def _with_mixed_pixels(depth: np.ndarray, min_jump: float = 0.03) -> np.ndarray:
+    """Where a row or column of a depth image jumps by more than ``min_jump`` between two valid
+    neighbours, the two pixels beyond the edge return depths at a third and two thirds of the
+    jump, as a depth sensor's pixels that see both the edge and the background do."""
+    out = depth.copy()
+    for axis in (0, 1):
+        d = np.moveaxis(depth, axis, 1)
+        o = np.moveaxis(out, axis, 1)
+        near, far = d[:, :-3], d[:, 3:]
+        jump = (near > 0) & (far > 0) & (far - near > min_jump) & (d[:, 1:-2] > near + min_jump)
+        rows, cols = np.nonzero(jump)
+        o[rows, cols + 1] = near[rows, cols] + (far[rows, cols] - near[rows, cols]) / 3
+        o[rows, cols + 2] = near[rows, cols] + 2 * (far[rows, cols] - near[rows, cols]) / 3
+    return out
+
+
+def _veiled_view(meshes, azimuth_deg=-90.0, elevation_deg=45.0, distance=0.7):
+    """A rendered depth frame of meshes on a table, with mixed pixels at its depth edges; the
+    scene and the mesh (0 the table, k the k-th mesh) of each of its points."""
+    from geograspevo.io import Intrinsics, scene_from_depth
+    from geograspevo.synth import render_depth
+
+    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+    eye, table2cam = table_camera(elevation_deg, azimuth_deg, distance)
+    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
+    depth, mesh, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in [table, *meshes]], intr)
+    mixed = _with_mixed_pixels(depth)
+    scene = scene_from_depth(mixed, intr)
+    owner = mesh.reshape(-1)[scene.pixels].astype(np.int64)  # 0 the table, k the k-th mesh
+    owner[(mixed != depth).reshape(-1)[scene.pixels]] = -1  # a mixed pixel is no mesh's
+    return scene, owner
+
+
+def _box_mesh(x0, x1, y0, y1, z0, z1):
+    v = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], dtype=float)
+    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, t
+
+
+def _open_box_mesh(x0, x1, y0, y1, height, wall):
+    """A rectangular dish without a rim face: four walls of thickness ``wall`` (inner and outer
+    faces only, as a sensor misses a thin rim) and a bottom."""
+    v, t = [], []
+    for xa, xb, ya, yb in ((x0, x1, y0, y1), (x0 + wall, x1 - wall, y0 + wall, y1 - wall)):
+        corners = [(xa, ya), (xb, ya), (xb, yb), (xa, yb)]
+        base = len(v)
+        v += [(x, y, z) for x, y in corners for z in (0.0 if base == 0 else wall, height)]
+        for k in range(4):
+            a, b = base + 2 * k, base + 2 * ((k + 1) % 4)
+            t += [(a, b, b + 1), (a, b + 1, a + 1)]
+    base = len(v)
+    v += [(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)]
+    t += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    base = len(v)
+    v += [(x0 + wall, y0 + wall, wall), (x1 - wall, y0 + wall, wall), (x1 - wall, y1 - wall, wall), (x0 + wall, y1 - wall, wall)]
+    t += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(v, dtype=float), np.array(t)
+
+
+def _mesh_shares(result, owner):
+    """Per object, {mesh: share of its points} over its points that belong to a mesh."""
+    shares = []
+    for obj in result.objects:
+        m = owner[obj.indices]
+        m = m[m > 0]
+        values, counts = np.unique(m, return_counts=True)
+        shares.append(dict(zip(values.tolist(), (counts / counts.sum()).round(3).tolist())))
+    return shares
+
+
+def test_mixed_pixels_no_longer_join_an_object_to_a_taller_one_behind_it():
+    """A small box 4 cm in front of a tall one: the veil of mixed pixels along the small box's
+    outline bridges the gap, and without the filter the two are one cluster, too wide for a
+    parallel gripper. The cluster without a grasp is clustered again without its mixed pixels:
+    two objects, and the small box gets a grasp."""
+    from geograspevo.params import VeilParams
+
+    scene, owner = _veiled_view([_box_mesh(-0.04, 0.04, -0.03, 0.03, 0, 0.06), _box_mesh(-0.06, 0.06, 0.07, 0.13, 0, 0.16)])
+    plain = detect(scene, "robotiq-2f-85", seed=0, params=DetectParams(veil=VeilParams(enabled=False)))
+    assert [sorted(s) for s in _mesh_shares(plain, owner)] == [[1, 2]]  # one cluster of both...
+    assert plain.objects[0].status == "no_grasp"  # ...wider than the opening
+    result = detect(scene, "robotiq-2f-85", seed=0)
+    shares = _mesh_shares(result, owner)
+    assert len(shares) == 2 and all(max(s.values()) == 1.0 for s in shares)
+    small = next(o for o, s in zip(result.objects, shares) if 1 in s)
+    assert small.status == "ok"
+    # Every point of the boxes is kept; of the mixed pixels, those near an edge go with it.
+    own = [np.count_nonzero(owner[o.indices] > 0) for o in (*plain.objects, *result.objects)]
+    assert sum(own[1:]) == own[0]
+    assert 0 < sum(np.count_nonzero(owner[o.indices] < 0) for o in result.objects) < np.count_nonzero(owner[plain.objects[0].indices] < 0)
+    # An object with a grasp is left as it is: the same boxes for paper-3f, whose hand spans both.
+    spans = detect(scene, "paper-3f", seed=0)
+    assert len(spans.objects) == 1 and spans.objects[0].status == "ok"

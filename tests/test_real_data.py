@@ -58,7 +58,10 @@ def test_osd_each_object_becomes_one_cluster(shared_data, name):
 
 
 # Reasons that say an object does not fit the gripper: none of its grasps could exist.
-NOT_FITTING = ("too large", "exceeds the gripper's max opening", "too small", "too low", "too thin")
+# Objects no grasp of this hand can fit: by their size, or crowded (every fingertip stroke
+# would hit a neighbour: the mugs standing against the pitcher in 000008, once the mixed
+# pixels no longer weld them into one cluster).
+NOT_FITTING = ("too large", "exceeds the gripper's max opening", "too small", "too low", "too thin", "would hit another object")
 
 
 @pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "allegro"])
@@ -87,16 +90,17 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
             for g in obj.grasps:
                 pos = np.array([c.position for c in g.contacts])
                 assert pos.shape == (gripper.n_fingers, 3)
-                assert_contacts_supported(g, scene.points[obj.indices], up=np.array(result.plane["coefficients"][:3]))
+                # Hidden behind the object or anything else the camera saw (a dish's wall
+                # completed behind its inside, a separate piece since the veils went).
+                assert_contacts_supported(g, scene.points[obj.indices], up=np.array(result.plane["coefficients"][:3]), occluders=scene.points)
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    # Measured: paper-3f 22 of 23 fitting objects (21 of 22 before a figurine's foot stopped
-    # laying it down, features._resting_axis), robotiq-2f-85 23 of 24, allegro 26 of 27 (the
-    # initial points of a flat face at one height, features._level_extremes, found one more for
-    # robotiq-2f-85; two large round objects, 11 and 12 cm across, no longer count as fitting it:
-    # their chord grasps are refused, features.section_diameter). The misses: a wide low bowl
-    # (every fingertip would touch the table), a 1.8 cm high sliver, and one object with no
-    # feasible tuple. The issue asks for every one, so this is not yet met (see the issue note).
+    # Measured (session 18, the mixed-pixel retry on: clusters without a grasp clustered again
+    # without their mixed pixels): paper-3f 29 of 32 fitting objects, robotiq-2f-85 26 of 32,
+    # allegro 30 of 35 (session 17: 25 of 27, 25 of 31, 28 of 32; the new objects were inside
+    # merged clusters before). The misses: a wide low bowl (every fingertip would touch the
+    # table), slivers, objects with no feasible tuple. The issue asks for every one, so this is
+    # not yet met (see the issue note).
     assert n_ok >= 0.8 * n_fitting, missed
 
 
@@ -105,3 +109,26 @@ def test_single_segmented_object_without_table(shared_data):
     result = detect(scene, "robotiq-2f-85")
     assert result.plane is None or len(result.objects) == 1
     assert len(result.objects) == 1 and result.objects[0].grasps
+
+
+def test_uoc_mixed_pixels_no_longer_weld_a_mug_to_the_pitcher_behind_it(shared_data):
+    """UOC frame 000008: the pitcher, the two mugs in front of it and the veil of mixed pixels
+    between them were one cluster over 0.6 m long ("too large"); without the veil the pitcher is
+    an object of its own, with a grasp, and no cluster is too large."""
+    from geograspevo.params import DetectParams, VeilParams
+
+    folder = shared_data / "rgbd" / "uoc_demo"
+    scene = load_scene(folder / "000008-depth.png", color=folder / "000008-color.png", intrinsics=folder / "intrinsics.json")
+    plain = detect(scene, "paper-3f", seed=0, params=DetectParams(veil=VeilParams(enabled=False)))
+    assert any("too large" in o.reason for o in plain.objects)
+    result = detect(scene, "paper-3f", seed=0)
+    assert not any("too large" in o.reason for o in result.objects)
+    plane = np.array(result.plane["coefficients"])
+    merged = max((o for o in plain.objects if "too large" in o.reason), key=lambda o: o.n_points)
+
+    def top(o):
+        return float(np.percentile(scene.points[o.indices] @ plane[:3] + plane[3], 98))
+
+    pitcher = max(result.objects, key=top)  # the highest object, 0.27 m tall
+    assert top(pitcher) > 0.25 and pitcher.status == "ok"
+    assert pitcher.n_points < 0.8 * merged.n_points  # without the mugs
