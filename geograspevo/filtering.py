@@ -42,7 +42,8 @@ def veil_points(
     points : (N, 3) float64
         Camera optical frame, metres.
     pixels : (N,) int64
-        Flat pixel index ``v * width + u`` of each point (distinct); pixels without a point are invalid.
+        Flat pixel index ``v * width + u`` of each point (distinct); pixels without a point, or
+        with one at ``z <= 0`` (an organised cloud's invalid pixels at the origin), are invalid.
     width, height : int
         The image grid.
     params : VeilParams
@@ -79,16 +80,17 @@ def veil_points(
     if not params.enabled or n < 3:
         return widest > 0, ends[:0]
     width, height = int(width), int(height)
-    owner = np.full(width * height, -1, dtype=np.int64)  # the point of each pixel
-    owner[pixels] = np.arange(n)
+    seen = points[:, 2] > 0  # an organised cloud may store its invalid pixels at the origin
+    owner = np.full(width * height, -1, dtype=np.int64)  # the point of each valid pixel
+    owner[pixels[seen]] = np.flatnonzero(seen)
     owner = owner.reshape(height, width)
     # The depth image in float32 for a first test (on views, no copies); the exact 3-D test in
     # float64 on the few pixels that pass it.
     depth = np.full(width * height, np.nan, dtype=np.float32)
-    depth[pixels] = points[:, 2]
+    depth[pixels[seen]] = points[seen, 2]
     depth = depth.reshape(height, width)
     asked = np.zeros(width * height, dtype=bool)
-    asked[pixels if where is None else pixels[np.asarray(where, dtype=bool)]] = True
+    asked[pixels[seen if where is None else seen & np.asarray(where, dtype=bool)]] = True
     asked = asked.reshape(height, width)
     rows, cols = np.flatnonzero(asked.any(axis=1)), np.flatnonzero(asked.any(axis=0))
     if rows.size == 0:
@@ -98,7 +100,7 @@ def veil_points(
     sin_max = np.sin(np.radians(params.max_angle_deg))
     # A veil segment has |B_z - A_z| >= |B - A| (cos_max r_z - sin_max) for the rays' smallest
     # z component r_z (with a margin for the float32 depths).
-    rz = float(np.sqrt(np.min(np.divide(points[:, 2] ** 2, length2, out=np.ones(n), where=length2 > 0))))
+    rz = float(np.sqrt(np.min(points[seen, 2] ** 2 / length2[seen])))
     bound = params.min_jump * max(cos_max * rz - sin_max, 0.0) * (1.0 - 1e-4) - 1e-6
     for dv, du in _DIRECTIONS:
         for k in _REACHES:

@@ -761,16 +761,23 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
     return cand_idx, clusters, n_small
 
 
-def _veil_free_pieces(members: np.ndarray, points: np.ndarray, veils, cluster_params, plane: Plane | None) -> list[Cluster] | None:
-    """A cluster without a grasp clustered again without its mixed pixels (:func:`_veil_finder`).
+VEIL_SPLIT_SHARE = 0.15  # the second piece of a cluster split without its mixed pixels holds at least this share of it
 
-    ``members`` (M,) are its points, sorted indices into ``points``. Returns the pieces (their
-    ``indices`` a sorted subset of ``members``, their status that of the new clustering) when
-    there are at least two: each mixed pixel goes to the piece of its nearest point within the
-    clustering tolerance, the edge it blurs; the others, and the points of pieces too small to
-    be objects, go to none. None when there are fewer.
+
+def _veil_free_pieces(
+    members: np.ndarray, mask: np.ndarray, ends: np.ndarray, points: np.ndarray, cluster_params, plane: Plane | None
+) -> tuple[list[Cluster], np.ndarray] | None:
+    """A cluster without a grasp clustered again without its mixed pixels.
+
+    ``members`` (M,) are its points (indices into ``points``), ``mask`` (M,) its mixed pixels,
+    ``ends`` (V, 2) their veils' near and far ends as positions in ``members`` (-1 elsewhere).
+    Returns, when there are at least two pieces and the second largest holds at least
+    ``VEIL_SPLIT_SHARE`` of the cluster's points, the pieces (their ``indices`` sorted subsets of
+    ``members``, their status that of the new clustering; each mixed pixel goes to the piece of
+    its nearest point within the clustering tolerance, the edge it blurs) and the mixed pixels
+    that went to none (the middle of a long veil: no object's surface, and no obstacle either);
+    else None.
     """
-    mask, ends = veils(members)
     if not mask.any():
         return None
     solid, mixed = members[~mask], members[mask]
@@ -779,17 +786,41 @@ def _veil_free_pieces(members: np.ndarray, points: np.ndarray, veils, cluster_pa
     links = position[ends]
     links = links[(links >= 0).all(axis=1)]
     clusters, _ = euclidean_clusters(points[solid], cluster_params, plane.coefficients if plane is not None else None, links)
-    if len(clusters) < 2:
-        return None
+    if len(clusters) < 2 or clusters[1].n_points < VEIL_SPLIT_SHARE * members.size:  # largest first
+        return None  # one object and a part of it (an inside, a handle, a rim) more often than two
     owner = np.full(solid.size + 1, -1, dtype=np.int64)  # the last entry: no neighbour found
     for k, c in enumerate(clusters):
         owner[c.indices] = k
     _, nearest = cKDTree(points[solid], balanced_tree=False, compact_nodes=False).query(points[mixed], distance_upper_bound=cluster_params.tolerance)
     mixed_owner = owner[nearest]
-    return [
+    pieces = [
         dataclasses.replace(c, indices=np.sort(np.concatenate([solid[c.indices], mixed[mixed_owner == k]])))
         for k, c in enumerate(clusters)
     ]
+    return pieces, mixed[nearest == solid.size]
+
+
+def _split_by_veils(members: list, retry: list, veils, points: np.ndarray, cluster_params, plane: Plane | None):
+    """:func:`_veil_free_pieces` for each cluster ``retry`` lists (positions in ``members``, each
+    a sorted index array into ``points``), from one search for mixed pixels over all of them.
+    Returns ``{position: pieces}`` and the mixed pixels that went to no piece."""
+    union = np.sort(np.concatenate([members[k] for k in retry]))
+    mask, ends = veils(union)
+    row = np.cumsum(mask) - 1  # the row of ``ends`` of each mixed pixel
+    local = np.full(union.size + 1, -1, dtype=np.int64)  # union positions to a cluster's positions; -1 stays -1
+    pieces, strays = {}, []
+    for k in retry:
+        at = np.searchsorted(union, members[k])
+        here = mask[at]
+        if not here.any():
+            continue
+        local[at] = np.arange(at.size)
+        split = _veil_free_pieces(members[k], here, local[ends[row[at[here]]]], points, cluster_params, plane)
+        local[at] = -1
+        if split is not None:
+            pieces[k] = split[0]
+            strays.append(split[1])
+    return pieces, np.concatenate(strays) if strays else np.zeros(0, dtype=np.int64)
 
 
 def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plane: Plane, params: DetectParams, seed: int) -> Plane | None:
@@ -954,22 +985,33 @@ def detect(
         )
         return dataclasses.replace(result, indices=idx)
 
-    members = [filtered[cand_idx[c.indices]] for c in on_table]
+    members = [filtered[cand_idx[c.indices]] for c in on_table]  # sorted, as cluster indices are
     objects = [object_result(c, idx, k, obstacles) for k, (c, idx) in enumerate(zip(on_table, members))]
-    if veils is not None:  # a cluster without a grasp may be two objects welded by mixed pixels
+    retry = [k for k, o in enumerate(objects) if o.status != "ok"]
+    if veils is not None and retry:  # a cluster without a grasp may be two objects welded by mixed pixels
         with timer("cluster"):
-            pieces = {k: _veil_free_pieces(np.sort(members[k]), points, veils, cluster_params, plane) for k, o in enumerate(objects) if o.status != "ok"}
-            pieces = {k: v for k, v in pieces.items() if v is not None}
+            pieces, strays = _split_by_veils(members, retry, veils, points, cluster_params, plane)
+            if pieces and plane is not None:  # a piece must stand on the table like any cluster
+                for k in list(pieces):
+                    centres = np.array([points[c.indices].mean(axis=0) for c in pieces[k]])
+                    inside = plane.footprint_inside(centres, params.plane.hull_margin)
+                    n_off_table += int((~inside).sum())
+                    pieces[k] = [c for c, keep in zip(pieces[k], inside) if keep]
         if pieces:
             log.info("%d clusters without a grasp split where mixed pixels joined them", len(pieces))
             entries = [(k, piece) for k in range(len(objects)) for piece in (pieces[k] if k in pieces else [None])]
+            entries.sort(key=lambda e: -(objects[e[0]].n_points if e[1] is None else e[1].n_points))  # largest first, stable
             with timer("cluster"):
                 position = np.full(points.shape[0], -1, dtype=np.int64)
                 position[filtered[cand_idx]] = np.arange(cand_idx.size)
                 owner = np.full(cand_idx.size, -1, dtype=np.int64)
                 for new_id, (k, piece) in enumerate(entries):
                     owner[position[members[k] if piece is None else piece.indices]] = new_id
-                obstacles = Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[::step]], owner[::step])
+                solid = np.ones(cand_idx.size, dtype=bool)
+                solid[position[strays]] = False  # the middle of a veil is nothing a fingertip meets
+                sub = np.arange(0, cand_idx.size, step)
+                sub = sub[solid[sub]]
+                obstacles = Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
             objects = [
                 dataclasses.replace(objects[k], id=new_id) if piece is None else object_result(piece, piece.indices, new_id, obstacles)
                 for new_id, (k, piece) in enumerate(entries)

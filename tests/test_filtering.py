@@ -96,3 +96,19 @@ def test_veil_points_ignore_invalid_neighbours_and_can_be_disabled():
 def test_invalid_veil_params(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         VeilParams(**kwargs)
+
+
+def test_veil_points_take_points_at_the_origin_for_invalid_pixels():
+    """An organised cloud may store its invalid pixels at (0, 0, 0): they are no neighbours (the
+    line from the origin to a point is that point's line of sight, and would pass the angle test)."""
+    h, w = 30, 40
+    v = np.arange(h, dtype=float)[:, None]
+    per_row = (0.6 / 100.0) / np.tan(np.radians(18.0))  # a surface at 72 degrees of incidence: no veil
+    depth = np.ascontiguousarray(np.broadcast_to(0.6 + per_row * (v - h // 2), (h, w)))
+    depth[:, 20] = 0.0
+    points, pixels = _grid_scene(depth, f=100.0)
+    assert not veil_points(points, pixels, w, h)[0].any()
+    column = np.arange(h) * w + 20
+    with_origin = np.vstack([points, np.zeros((h, 3))])
+    veil, links = veil_points(with_origin, np.r_[pixels, column], w, h)
+    assert not veil.any() and links.shape == (0, 2)

@@ -58,10 +58,7 @@ def test_osd_each_object_becomes_one_cluster(shared_data, name):
 
 
 # Reasons that say an object does not fit the gripper: none of its grasps could exist.
-# Objects no grasp of this hand can fit: by their size, or crowded (every fingertip stroke
-# would hit a neighbour: the mugs standing against the pitcher in 000008, once the mixed
-# pixels no longer weld them into one cluster).
-NOT_FITTING = ("too large", "exceeds the gripper's max opening", "too small", "too low", "too thin", "would hit another object")
+NOT_FITTING = ("too large", "exceeds the gripper's max opening", "too small", "too low", "too thin")
 
 
 @pytest.mark.parametrize("gripper_name", ["paper-3f", "robotiq-2f-85", "allegro"])
