@@ -83,7 +83,7 @@ class VeilParams:
     sight (a surface seen that obliquely is no surface: more than 80 degrees of incidence), and
     the pixel is more than ``min_gap`` from each of them (a point of the edge itself stays).
     For depth images and organised clouds seen from the origin: a cluster that gets no grasp
-    because it is wider than the hand or too large (``pipeline._maybe_welded``) is clustered
+    and is larger than the hand opens or too large (``pipeline._maybe_welded``) is clustered
     again without its mixed pixels, and its pieces replace it when there are two or more.
     ``enabled=False`` never does.
     """

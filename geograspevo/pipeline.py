@@ -761,15 +761,15 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
     return cand_idx, clusters, n_small
 
 
-def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params) -> bool:
-    """Whether an object without a grasp may be two welded together: it is wider than the
-    hand opens, or a cluster too large to be an object but not more than twice as large (a
-    table top stays one)."""
+def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, gripper: GripperSpec) -> bool:
+    """Whether an object without a grasp may be two welded together: it is larger than the
+    hand opens (whatever stopped its grasp search), or a cluster too large to be an object but
+    not more than twice as large (a table top stays one)."""
     if result.status == "ok":
         return False
     if cluster.status != "ok":
         return result.extent_m <= 2.0 * cluster_params.max_extent and cluster.n_points <= cluster_params.max_points
-    return "exceeds the gripper's max opening" in result.reason
+    return "exceeds the gripper's max opening" in result.reason or result.extent_m > gripper.max_opening_m
 
 
 VEIL_SPLIT_SHARE = 0.15  # the second piece of a cluster split without its mixed pixels holds at least this share of it
@@ -998,7 +998,7 @@ def detect(
 
     members = [filtered[cand_idx[c.indices]] for c in on_table]  # sorted, as cluster indices are
     objects = [object_result(c, idx, k, obstacles) for k, (c, idx) in enumerate(zip(on_table, members))]
-    retry = [k for k, o in enumerate(objects) if _maybe_welded(o, on_table[k], cluster_params)]
+    retry = [k for k, o in enumerate(objects) if _maybe_welded(o, on_table[k], cluster_params, gripper)]
     if veils is not None and retry:  # a cluster without a grasp may be two objects welded by mixed pixels
         with timer("cluster"):
             pieces, strays = _split_by_veils(members, retry, veils, points, cluster_params, plane)

@@ -92,8 +92,8 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
                 assert_contacts_supported(g, scene.points[obj.indices], up=np.array(result.plane["coefficients"][:3]), occluders=scene.points)
                 completed = np.array([not c.observed for c in g.contacts])
                 assert_opposite_sides(pos, np.vstack([scene.points[obj.indices], pos[completed]]))
-    # Measured (session 18, the mixed-pixel retry on: clusters wider than the hand or too large
-    # clustered again without their mixed pixels): paper-3f 27 of 30 fitting objects,
+    # Measured (session 18, the mixed-pixel retry on: clusters larger than the hand or too large
+    # clustered again without their mixed pixels): paper-3f 28 of 31 fitting objects,
     # robotiq-2f-85 26 of 32, allegro 29 of 34 (session 17: 25 of 27, 25 of 31, 28 of 32; the
     # new objects were inside merged clusters before). The misses: a wide low bowl (every fingertip would touch the
     # table), slivers, objects with no feasible tuple. The issue asks for every one, so this is
