@@ -808,7 +808,7 @@ def _veil_free_pieces(
         dataclasses.replace(c, indices=np.sort(np.concatenate([solid[c.indices], mixed[mixed_owner == k]])))
         for k, c in enumerate(clusters)
     ]
-    return pieces, mixed[nearest == solid.size]
+    return pieces, mixed[mixed_owner < 0]  # beside no piece, or beside noise only
 
 
 def _split_by_veils(members: list, retry: list, veils, points: np.ndarray, cluster_params, plane: Plane | None):
@@ -958,6 +958,7 @@ def detect(
                 "the origin is not the camera (a world frame?), so the plane's normal points away from it"
             )
             plane, cand_idx, clusters, n_small = flipped, f_idx, f_clusters, f_small
+            veils = None  # the origin is no camera: no line of sight to judge a veil by
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
@@ -1006,6 +1007,9 @@ def detect(
                 for k in list(pieces):
                     centres = np.array([points[c.indices].mean(axis=0) for c in pieces[k]])
                     inside = plane.footprint_inside(centres, params.plane.hull_margin)
+                    if not inside.any():  # the cluster stood on the table; none of its pieces does
+                        del pieces[k]
+                        continue
                     n_off_table += int((~inside).sum())
                     pieces[k] = [c for c, keep in zip(pieces[k], inside) if keep]
         if pieces:
