@@ -136,14 +136,20 @@ def _join_veiled(
 def _inside_footprint(inner: np.ndarray, outer: np.ndarray, params: ClusterParams) -> bool:
     """Whether ``container_overlap`` of the (K, 2) points ``inner`` lie within ``tolerance`` of
     the convex hull of the (M, 2) points ``outer`` (in the table's plane)."""
+    inside = _in_hull(inner, outer, params.tolerance)
+    return inside is not None and bool(inside.mean() >= params.container_overlap)
+
+
+def _in_hull(inner: np.ndarray, outer: np.ndarray, margin: float) -> np.ndarray | None:
+    """(K,) whether each of the (K, 2) points ``inner`` lies within ``margin`` of the convex hull
+    of the (M, 2) points ``outer``; None when they enclose nothing (fewer than 3, or collinear)."""
     if len(outer) < 3:
-        return False
+        return None
     try:
         facets = ConvexHull(outer).equations  # (F, 3): inside where a x + b y + c <= 0 for all
-    except QhullError:  # a collinear footprint encloses nothing
-        return False
-    inside = np.all(inner @ facets[:, :2].T + facets[:, 2] <= params.tolerance, axis=1)
-    return bool(inside.mean() >= params.container_overlap)
+    except QhullError:
+        return None
+    return np.all(inner @ facets[:, :2].T + facets[:, 2] <= margin, axis=1)
 
 
 def convex_segments(
@@ -418,14 +424,13 @@ def _join_insides(
         if radius <= params.container_radius_max and rms <= params.container_roundness * radius:
             inside = np.sum((flat - centre) ** 2, axis=1) <= (radius + params.voxel) ** 2
         elif small and len(foot) >= 3:
-            inside = np.zeros(len(flat), dtype=bool)
-            try:
-                facets = ConvexHull(foot).equations  # (F, 3): inside where a x + b y + c <= 0 for all
-            except QhullError:  # a collinear footprint encloses nothing
+            members = np.concatenate([order[starts[k] : starts[k + 1]] for k in small])
+            in_hull = _in_hull(flat[members], foot, params.voxel)
+            if in_hull is None:  # a collinear footprint encloses nothing
                 continue
             lower = small
-            members = np.concatenate([order[starts[k] : starts[k + 1]] for k in small])
-            inside[members] = np.all(flat[members] @ facets[:, :2].T + facets[:, 2] <= params.voxel, axis=1)
+            inside = np.zeros(len(flat), dtype=bool)
+            inside[members] = in_hull
         else:
             continue
         share = np.bincount(label, weights=inside, minlength=n_labels) / np.maximum(voxels, 1)

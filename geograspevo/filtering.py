@@ -130,7 +130,7 @@ def veil_points(
             found = (span > params.min_jump) & (along > cos_max * span) & (gap > params.min_gap) & (span > widest[idx])
             hit = idx[found]
             widest[hit] = span[found]
-            near_first = (pa[found] ** 2).sum(axis=1) <= (pb[found] ** 2).sum(axis=1)
+            near_first = length2[a[found]] <= length2[b[found]]
             ends[hit, 0] = np.where(near_first, a[found], b[found])
             ends[hit, 1] = np.where(near_first, b[found], a[found])
     veil = widest > 0

@@ -968,14 +968,22 @@ def detect(
         centres = np.array([points[filtered[cand_idx[c.indices]]].mean(axis=0) for c in clusters])
         on_table = [c for c, inside in zip(clusters, plane.footprint_inside(centres, params.plane.hull_margin)) if inside]
     n_off_table = len(clusters) - len(on_table)
-    with timer("cluster"):
+    step = max(1, cand_idx.size // _MAX_OBSTACLE_POINTS)
+
+    def build_obstacles(owned: list, dropped: np.ndarray | None = None) -> Obstacles:
+        """The fingertip obstacles: every ``step``-th point above the table (but the ``dropped``
+        ones, a mask over ``cand_idx``), owned by object k where ``owned[k]`` (positions in
+        ``cand_idx``) holds it."""
         owner = np.full(cand_idx.size, -1, dtype=np.int64)
-        for k, c in enumerate(on_table):
-            owner[c.indices] = k
-        step = max(1, cand_idx.size // _MAX_OBSTACLE_POINTS)
-        obstacles = Obstacles.build(
-            plane.coefficients if plane is not None else None, kept[cand_idx[::step]], owner[::step]
-        )
+        for k, at in enumerate(owned):
+            owner[at] = k
+        sub = np.arange(0, cand_idx.size, step)
+        if dropped is not None:
+            sub = sub[~dropped[sub]]
+        return Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
+
+    with timer("cluster"):
+        obstacles = build_obstacles([c.indices for c in on_table])
 
     def object_result(cluster: Cluster, idx: np.ndarray, object_id: int, obstacles: Obstacles) -> ObjectResult:
         cloud = points[idx]
@@ -1019,14 +1027,9 @@ def detect(
             with timer("cluster"):
                 position = np.full(points.shape[0], -1, dtype=np.int64)
                 position[filtered[cand_idx]] = np.arange(cand_idx.size)
-                owner = np.full(cand_idx.size, -1, dtype=np.int64)
-                for new_id, (k, piece) in enumerate(entries):
-                    owner[position[members[k] if piece is None else piece.indices]] = new_id
-                solid = np.ones(cand_idx.size, dtype=bool)
-                solid[position[strays]] = False  # the middle of a veil is nothing a fingertip meets
-                sub = np.arange(0, cand_idx.size, step)
-                sub = sub[solid[sub]]
-                obstacles = Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
+                dropped = np.zeros(cand_idx.size, dtype=bool)
+                dropped[position[strays]] = True  # the middle of a veil is nothing a fingertip meets
+                obstacles = build_obstacles([on_table[k].indices if piece is None else position[piece.indices] for k, piece in entries], dropped)
             objects = [
                 dataclasses.replace(objects[k], id=new_id) if piece is None else object_result(piece, piece.indices, new_id, obstacles)
                 for new_id, (k, piece) in enumerate(entries)
