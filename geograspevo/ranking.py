@@ -22,7 +22,9 @@ from .params import RankingWeights
 __all__ = ["TupleScores", "rank_side", "tuple_terms", "CURVATURE_RANGE_FLOOR"]
 
 CURVATURE_RANGE_FLOOR = 0.01
-MIN_CONTACT_GAP_M = 0.002  # a thumb and a finger closer than this would be one contact  # per-set curvature normalisation never divides by less than this
+MIN_CONTACT_GAP_M = 0.002  # a thumb and a finger closer than this would be one contact
+JAW_SKEW_MAX_DEG = 10.0  # one opposing finger: the jaws' line at most this far off square across the object...
+JAW_SKEW_SLACK_M = 0.001  # ...give or take this along the spread axis (docs/algorithm.md, section 5)  # per-set curvature normalisation never divides by less than this
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,9 +87,13 @@ def _unary(features: ObjectFeatures, side: SideCandidates, idx: np.ndarray, line
 
 def _pair(
     features: ObjectFeatures, side: SideCandidates, thumb: np.ndarray, finger: np.ndarray, spec, gripper: GripperSpec,
-    tol: float, max_tilt_sin: float, heights: np.ndarray | None = None,
+    tol: float, max_tilt_sin: float, heights: np.ndarray | None = None, square: bool = False,
 ):
     """Pair terms r1, r4 (T, C) and feasibility (T, C) of thumb candidates against one finger's.
+
+    With ``square`` (one opposing finger only), a pair is also infeasible when its line runs more
+    than ``JAW_SKEW_MAX_DEG`` off square across the object: its offset along the spread axis
+    exceeds ``tan(JAW_SKEW_MAX_DEG)`` times its distance across, plus ``JAW_SKEW_SLACK_M``.
 
     With ``heights`` (the height of every point above the table), a pair is also infeasible when
     the start of either tip's closing stroke along the pair's line (``CLOSING_STROKE_M`` plus a
@@ -109,6 +115,9 @@ def _pair(
         & (dist >= MIN_CONTACT_GAP_M)
         & (d @ side.closing > 0)
     )
+    if square:
+        across = np.linalg.norm(d - offset[..., None] * side.axis, axis=2)
+        feasible &= np.abs(offset) <= np.tan(np.radians(JAW_SKEW_MAX_DEG)) * across + JAW_SKEW_SLACK_M
     if heights is not None:
         radius = 0.5 * gripper.tip_size_m
         rise = (CLOSING_STROKE_M + radius) * (line @ features.up)  # (T, C): how much the line rises over a stroke
@@ -141,9 +150,30 @@ def rank_side(
     heights : (M,) float, optional
         Height of each of ``features.points`` above the table (m): tips whose closing stroke
         would start in or near the table make a tuple infeasible (see :func:`_pair`).
+
+    A gripper with one opposing finger (parallel jaws) first takes only the pairs square across
+    the object (``square`` in :func:`_pair`), and every feasible pair only when none of those is.
     """
     if not side.complete:
         return None
+    if len(gripper.fingers) == 1:
+        squared = _rank_side(features, side, gripper, weights, tol, max_tilt_deg, heights, square=True)
+        if squared is not None:
+            return squared
+    return _rank_side(features, side, gripper, weights, tol, max_tilt_deg, heights)
+
+
+def _rank_side(
+    features: ObjectFeatures,
+    side: SideCandidates,
+    gripper: GripperSpec,
+    weights: RankingWeights,
+    tol: float,
+    max_tilt_deg: float,
+    heights: np.ndarray | None,
+    square: bool = False,
+) -> TupleScores | None:
+    """:func:`rank_side` with the square-pairs rule on or off."""
     w1, w2, w3, w4, w5 = weights.as_tuple()
     max_tilt_sin = float(np.sin(np.radians(max_tilt_deg)))
     n = len(gripper.fingers)
@@ -157,7 +187,7 @@ def rank_side(
     for k in order:
         idx = side.fingers[k]
         uf = _unary(features, side, idx, side.finger_line, curv[idx])
-        anti, dist_term, feasible = _pair(features, side, thumb, idx, gripper.fingers[k], gripper, tol, max_tilt_sin, heights)
+        anti, dist_term, feasible = _pair(features, side, thumb, idx, gripper.fingers[k], gripper, tol, max_tilt_sin, heights, square)
         value = (w1 * anti + w4 * dist_term) / n + (uf @ np.array([w2, w3, w5]))[None, :] / n_contacts
         pair_value[k] = np.where(feasible, value, -np.inf)
     # Dynamic programming from the last finger (along the axis) back to the first.

@@ -9,7 +9,8 @@ from geograspevo.features import grasp_frames, object_features
 from geograspevo.gripper import load_gripper
 from geograspevo.params import ObjectParams, RankingWeights
 from geograspevo.collision import CLOSING_STROKE_M, TABLE_CLEARANCE_M
-from geograspevo.ranking import MIN_CONTACT_GAP_M, rank_side, tuple_terms
+from geograspevo.candidates import SideCandidates
+from geograspevo.ranking import _rank_side, JAW_SKEW_MAX_DEG, JAW_SKEW_SLACK_M, MIN_CONTACT_GAP_M, rank_side, tuple_terms
 
 
 def _object(rng, kind="box"):
@@ -32,7 +33,14 @@ def _up(rng):
 
 
 def _brute_force(features, side, gripper, weights, tol, heights=None):
-    """Best tuple per thumb by enumerating every tuple (the definition the DP must match)."""
+    """Best tuple per thumb by enumerating every tuple (the definition the DP must match).
+    Parallel jaws take the pairs square across the object, and any pair only when none is."""
+    if len(gripper.fingers) == 1:
+        return _enumerated(features, side, gripper, weights, tol, heights, square=True) or _enumerated(features, side, gripper, weights, tol, heights)
+    return _enumerated(features, side, gripper, weights, tol, heights)
+
+
+def _enumerated(features, side, gripper, weights, tol, heights=None, square=False):
     w = np.array(weights.as_tuple())
     best = {}
     pts = features.points
@@ -56,6 +64,8 @@ def _brute_force(features, side, gripper, weights, tol, heights=None):
                     if heights[t] - rise < floor or heights[f] + rise < floor:
                         ok = False
                 if not (spec.aperture_lo - tol <= off <= spec.aperture_hi + tol and MIN_CONTACT_GAP_M <= dist <= gripper.max_opening_m and d @ side.closing > 0):
+                    ok = False
+                if square and abs(off) > np.tan(np.radians(JAW_SKEW_MAX_DEG)) * np.linalg.norm(perp) + JAW_SKEW_SLACK_M:
                     ok = False
             for a, b in zip(order, order[1:]):
                 if (pts[combo[b]] - pts[combo[a]]) @ side.axis < gripper.tip_size_m - tol:
@@ -178,3 +188,47 @@ def test_one_opposing_finger_has_no_spread_to_reward():
     features, side = _line_case(gripper, [[0.05, 0.0, 0.0], [0.05, 0.005, 0.0]])
     r4 = tuple_terms(features, side, gripper, np.array([0, 0]), np.array([[1], [2]]))[:, 3]
     np.testing.assert_allclose(r4, [1.0, 1.0])
+
+
+def _jaw_case(finger_points, finger_normals):
+    """Parallel jaws: a thumb at the origin facing -x; candidate fingers 50 mm across along x
+    at ``finger_points`` with ``finger_normals``; spread axis y, the table's normal z."""
+    from types import SimpleNamespace
+
+    pts = np.vstack([[0.0, 0.0, 0.03], finger_points])
+    normals = np.vstack([[-1.0, 0.0, 0.0], finger_normals])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    features = SimpleNamespace(points=pts, normals=normals, curvature=np.zeros(len(pts)), up=np.array([0.0, 0.0, 1.0]))
+    side = SideCandidates(
+        thumb_side=0, closing=np.array([1.0, 0.0, 0.0]), axis=np.array([0.0, 1.0, 0.0]), thumb=np.array([0]),
+        fingers=(np.arange(1, len(pts)),), radius=0.05, thumb_line=pts[0], finger_line=np.array([0.05, 0.0, 0.03]),
+    )
+    return features, side
+
+
+def test_parallel_jaws_close_square_across_the_object():
+    # Over a section narrower than the normals' ball (a 28 mm hammer handle under a 30 mm tip's
+    # 60 mm ball) the normals are smoothed over its top, and a pair 12 mm apart along the
+    # handle can score best: closed, the jaws' line crosses the handle 13 degrees off square
+    # and the tips meet its round side off their line. A square pair is taken when one exists.
+    gripper = load_gripper("robotiq-2f-85")
+    skew = 0.0102  # within the range's [-5, 5] mm widened by half a leaf: feasible without the rule
+    assert np.degrees(np.arctan2(skew - JAW_SKEW_SLACK_M, 0.05)) > JAW_SKEW_MAX_DEG
+    features, side = _jaw_case([[0.05, 0.0, 0.03], [0.05, skew, 0.03]], [[0.3, 0.0, 1.0], [0.5, 0.1, 0.0]])
+    unruled = _rank_side(features, side, gripper, RankingWeights(), 0.0055, 10.0, None)
+    assert unruled is not None and unruled.fingers.tolist() == [[2]]  # the smoothed normals prefer the skewed pair
+    result = rank_side(features, side, gripper, RankingWeights(), tol=0.0055)
+    assert result is not None and result.fingers.tolist() == [[1]]
+    # the skewed pair alone: still a grasp, the best there is
+    features, side = _jaw_case([[0.05, skew, 0.03]], [[0.5, 0.1, 0.0]])
+    result = rank_side(features, side, gripper, RankingWeights(), tol=0.0055)
+    assert result is not None and result.fingers.tolist() == [[1]]
+
+
+def test_square_rule_leaves_spread_fingers_alone():
+    # Several fingers are spread along the axis on purpose: the same skewed candidate is taken.
+    gripper = load_gripper("paper-3f")
+    features, side = _jaw_case([[0.05, -0.04, 0.03], [0.05, 0.04, 0.03]], [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    side = SideCandidates(**{**side.__dict__, "fingers": (np.array([1]), np.array([2]))})
+    result = rank_side(features, side, gripper, RankingWeights(), tol=0.00625)
+    assert result is not None and result.fingers.tolist() == [[1, 2]]
