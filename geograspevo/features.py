@@ -1352,6 +1352,58 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
     return x
 
 
+def straddle_frames(features: ObjectFeatures, frame: GraspFrame, windows: list[tuple[float, float]], max_width: float, min_gain: float) -> list[GraspFrame]:
+    """``frame`` with one initial point moved nearer along ``closing`` to where the fingers meet
+    the object, for a frame wider than ``max_width`` at its plane; none, one or two frames.
+
+    ``windows`` are the thumb's and each finger's ``(lo, hi)`` offsets from the plane along the
+    spread axis, as for :func:`hand_position` (either sign). On each side, the outline points
+    (completed ones included) within a finger's window are the surface that finger closes onto;
+    when every finger's window holds some and their farthest reaches ``min_gain`` or more short
+    of the side's initial point, that point moves along ``closing`` to the farthest, and the
+    frame is kept if it then fits the opening. The fingers then straddle the part of the object
+    the thumb closes onto: a lying cross's arm, whose middle is 160 mm across either way, is
+    held with the thumb on that arm's end and the fingers on the crossing arm's far face, either
+    side of it.
+    """
+    if frame.outline is None or frame.outline.size == 0 or not np.isfinite(frame.middle) or len(windows) < 2:
+        return []
+    points, _ = outline_points(features, frame)
+    along = (points - features.centroid) @ frame.axis - frame.middle
+    reach = (points - features.centroid) @ frame.closing
+    found = []
+    for side in (0, 1):
+        sign = 1.0 if side == 1 else -1.0
+        mine = frame.outline_side == side
+        best = None
+        for flip in (1.0, -1.0):  # the spread axis runs either way, with the thumb on either side
+            far = -np.inf
+            for lo, hi in windows[1:]:
+                a, b = sorted((flip * lo, flip * hi))
+                inside = mine & (along >= a) & (along <= b)
+                if not inside.any():
+                    far = None
+                    break
+                far = max(far, float(np.max(sign * reach[inside])))
+            if far is not None and (best is None or far < best):
+                best = far
+        current = sign * float((frame.initial[side] - features.centroid) @ frame.closing)
+        if best is None or best > current - min_gain:
+            continue
+        initial = frame.initial.copy()
+        initial[side] = initial[side] - (current - best) * sign * frame.closing
+        width = float((initial[1] - initial[0]) @ frame.closing)
+        if width > max_width:
+            continue
+        predicted = list(frame.initial_predicted)
+        predicted[side] = True  # where the fingers' line crosses the plane: no point of the object
+        found.append(dataclasses.replace(
+            frame, initial=initial, initial_voxel=np.asarray(features.tree.query(initial)[1], dtype=np.int64),
+            width=width, initial_predicted=(predicted[0], predicted[1]),
+        ))
+    return found
+
+
 def shifted_frame(features: ObjectFeatures, frame: GraspFrame, middle: float, params: ObjectParams = ObjectParams()) -> GraspFrame | None:
     """``frame`` rebuilt with its grasping plane ``middle`` along its axis from the centroid (:func:`hand_position`)."""
     return _frame(features, frame.axis, frame.closing, frame.name, params, middle=middle)

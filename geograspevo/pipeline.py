@@ -20,7 +20,7 @@ from .collision import (
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
-from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, with_outline
+from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frames, with_outline
 from .filtering import band_pass, veil_points
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -484,6 +484,17 @@ def grasp_object(
             log.debug("object %d: %s frame %s, its plane to move %+.1f mm along the axis", object_id, frame.name, why, 1000.0 * (position - frame.middle))
             retry.append((lambda f=frame, x=position: shifted_frame(features, f, x, params.object), False, True, wide))
 
+    def queue_straddles(frame) -> None:
+        """Retry ``frame``, after its moved plane, with the fingers' side where they meet the
+        object (:func:`features.straddle_frames`; not for an object cut by the image border)."""
+        if cut:
+            return
+        with timer("features"):
+            straddles = straddle_frames(features, frame, windows, gripper.max_opening_m, gripper.tip_size_m)
+        for straddle in reversed(straddles):  # the first is tried first
+            log.debug("object %d: %s frame wider than the opening, its fingers to straddle at %.3f m", object_id, frame.name, straddle.width)
+            retry.append((lambda f=straddle: f, False, True, True))
+
     while True:
         with timer("features"):
             if retry:  # built only when its turn comes: the one before may find the grasp
@@ -513,7 +524,8 @@ def grasp_object(
         note = _unrecorded if wide else reasons.append
         if frame.width > gripper.max_opening_m:
             note(f"{frame.name} width {frame.width:.3f} m exceeds the gripper's max opening {gripper.max_opening_m} m")
-            if not bare and not moved:  # it may fit elsewhere along its axis (a cross's arm)
+            if not bare and not moved:  # it may fit elsewhere along its axis (a cross's arm), or the fingers straddle a part of it
+                queue_straddles(frame)
                 queue_moved(frame, "wider than the opening", wide=True)
             continue
         if frame.width < MIN_WIDTH_M:

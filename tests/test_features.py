@@ -965,3 +965,43 @@ def test_hand_position_moves_the_plane_onto_the_part_that_holds_the_whole_hand()
     assert hand_position(feats, dataclasses.replace(frame, beside_handle=True), windows, gripper.max_opening_m) is None  # kept clear of a handle
     assert hand_position(feats, dataclasses.replace(frame, middle=float("nan")), windows, gripper.max_opening_m) is None  # plane unknown
     assert observed_frame(feats, shifted_frame(feats, frame, moved)).middle == moved  # the observed retry keeps a moved plane
+
+
+def test_straddle_frames_move_the_fingers_side_only_where_they_meet_the_object_nearer():
+    """A frame wider than the opening at its plane: a lying cross's middle (160 mm) and a lying
+    box's (180 mm). On the cross the fingers' windows, 35 to 45 mm either side of the plane, meet
+    the crossing arm's far face 98 mm from the thumb's arm end: one frame, that wide, with the
+    fingers' initial point moved in along the closing line. On the box they meet the far face the
+    plane meets: nothing to straddle."""
+    from conftest import rendered_view, table_camera
+
+    from benchmarks.shapes import box
+    from geograspevo.features import straddle_frames
+    from geograspevo.pipeline import detect
+
+    windows = [(-0.00625, 0.00625), (-0.045, -0.035), (0.035, 0.045)]
+    scene, (_, table2cam) = cross_view(60.0, 30.0, 0.6)
+    up = table2cam @ [0.0, 0.0, 1.0]
+    (cross,) = detect(scene, "paper-4f", seed=0).objects
+    feats = object_features(scene.points[cross.indices], up, tip_size_mm=25)
+    frame = grasp_frames(feats)[0]
+    assert frame.width > 0.15
+    straddles = straddle_frames(feats, frame, windows, 0.15, 0.025)
+    assert len(straddles) == 2  # the thumb on either arm end, the fingers on the near or the far face
+    sides = set()
+    for straddle in straddles:
+        assert abs(straddle.width - 0.0975) < 0.008, straddle.width
+        moved = np.flatnonzero(np.any(straddle.initial != frame.initial, axis=1))
+        assert moved.size == 1 and straddle.initial_predicted[moved[0]]
+        shift = straddle.initial[moved[0]] - frame.initial[moved[0]]
+        assert np.linalg.norm(shift - (shift @ frame.closing) * frame.closing) < 1e-9  # along the closing line only
+        sides.add(int(moved[0]))
+    assert sides == {0, 1}
+    assert straddle_frames(feats, frame, windows, 0.09, 0.025) == []  # still wider than a 90 mm opening
+
+    v, t = box(0.18, 0.05, 0.04)
+    scene = rendered_view((v, t), 60.0, 30.0, 0.6)
+    (lying,) = detect(scene, "paper-4f", seed=0).objects
+    feats = object_features(scene.points[lying.indices], table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0], tip_size_mm=25)
+    wide = [f for f in grasp_frames(feats) if f.width > 0.15]
+    assert wide and all(straddle_frames(feats, f, windows, 0.15, 0.025) == [] for f in wide)

@@ -632,6 +632,39 @@ def test_a_frame_wider_than_the_opening_at_its_plane_is_tried_on_the_part_that_f
     assert hypothesis != "primary" and not one_arm(where), where  # the faces of two arms, over their inside corner
 
 
+@pytest.mark.parametrize("elevation,azimuth", [(60.0, 30.0), (45.0, 200.0), (70.0, 120.0)])
+def test_fingers_spread_wider_than_an_arm_straddle_the_crossing_arm(elevation, azimuth, monkeypatch):
+    """paper-3f spreads its fingers 35 to 45 mm either side of the thumb: along a cross's arm,
+    62 mm of which stand free of the crossing arm, no plane holds the whole hand, and across or
+    along the middle the cross is 160 mm, over the 150 mm opening. The fingers can straddle an
+    arm, though: the thumb on its end, the fingers on the crossing arm's far face, either side
+    of it, 98 mm across (features.straddle_frames). Without that, the hand closed diagonally
+    over the inside corner between two arms, a tip on two faces at 45 degrees to its line."""
+    import geograspevo.pipeline as pipeline_module
+
+    scene, (eye, table2cam) = cross_view(elevation, azimuth, 0.6)
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    arms = np.array([[c, s], [-s, c]])  # table frame -> the arms' frame
+
+    def straddles():
+        (cross,) = detect(scene, "paper-3f", seed=0).objects
+        assert cross.status == "ok", cross.reason
+        where = np.array([x.position for x in cross.grasps[0].contacts]) @ table2cam + eye
+        where = where[:, :2] @ arms.T
+        k = int(np.argmax(np.abs(where[0])))  # the arm whose end the thumb is on
+        thumb_on_end = abs(abs(where[0, k]) - 0.08) < 0.004 and abs(where[0, 1 - k]) < 0.0175
+        across = where[1:, k] * np.sign(where[0, k])  # the fingers on the crossing arm's far face...
+        beside = where[1:, 1 - k]  # ...clear of the thumb's arm, one either side of it
+        fingers_on_face = bool(np.all(np.abs(across + 0.0175) < 0.004)) and bool(np.all(np.abs(beside) > 0.03)) and beside.min() < 0 < beside.max()
+        return thumb_on_end and fingers_on_face, where
+
+    ok, where = straddles()
+    assert ok, where
+    monkeypatch.setattr(pipeline_module, "straddle_frames", lambda *a, **k: [])
+    ok, where = straddles()
+    assert not ok, where
+
+
 def test_a_ranked_grasps_whole_stroke_must_clear_the_object_itself():
     """Two contacts 6 cm apart on a slab's faces x = 0 and x = 0.06 (the hand closes along +x
     from the thumb). A plate of the same object 5.5 cm behind the thumb's contact stands in its
