@@ -211,6 +211,12 @@ def screwdriver() -> tuple[np.ndarray, np.ndarray]:
     return _merged(_moved(cylinder(0.015, 0.11), (-0.11, 0.0, 0.015), lay=True), _moved(cylinder(0.0035, 0.1), (0.0, 0.0, 0.015), lay=True))
 
 
+def dumbbell() -> tuple[np.ndarray, np.ndarray]:
+    """A 160 mm bar 28 mm across between two discs 70 mm across and 30 mm thick (lying, the discs hold the bar up)."""
+    bar = _moved(cylinder(0.014, 0.16), (-0.08, 0.0, 0.035), lay=True)
+    return _merged(bar, *[_moved(cylinder(0.035, 0.03), (x, 0.0, 0.035), lay=True) for x in (-0.095, 0.065)])
+
+
 def padlock() -> tuple[np.ndarray, np.ndarray]:
     """A 50 x 25 x 40 mm body with a U shackle of 7 mm bars 32 mm above it."""
     return _merged(box(0.05, 0.025, 0.04), *[_moved(box(0.007, 0.007, 0.034), (x, 0.0, 0.038)) for x in (-0.016, 0.016)], _moved(box(0.039, 0.007, 0.007), (0.0, 0.0, 0.072)))
@@ -264,6 +270,13 @@ EXTRA_SHAPES = {
     "screwdriver": screwdriver,
     "stacking_cup": lambda: revolve(_STACKING_CUP),
     "padlock": padlock,
+    # a fourth set (seed 10), written in session 19 after its two changes, never tuned on
+    "star3": lambda: _merged(*[_moved(_turned(_moved(box(0.09, 0.032, 0.03), (0.045, 0.0, 0.0)), a), (0.0, 0.0, 0.0005 * i)) for i, a in enumerate((0.0, 120.0, 240.0))]),
+    "l_bracket": lambda: _merged(_moved(box(0.14, 0.03, 0.035), (0.055, 0.0, 0.0)), _moved(box(0.03, 0.11, 0.035), (0.0, 0.04, 0.0005))),
+    "u_shape": lambda: _merged(box(0.12, 0.028, 0.032), *[_moved(box(0.028, 0.09, 0.032), (x, 0.045, 0.0005)) for x in (-0.046, 0.046)]),
+    "dumbbell": dumbbell,
+    "wrench": lambda: _merged(box(0.18, 0.024, 0.022), _moved(box(0.045, 0.05, 0.022), (0.09, 0.0, 0.0005)), _moved(box(0.04, 0.045, 0.022), (-0.09, 0.0, 0.0005))),
+    "vase": lambda: revolve([(0.0, 0.0), (0.035, 0.0), (0.045, 0.05), (0.03, 0.14), (0.022, 0.18), (0.026, 0.2), (0.0, 0.2)]),
 }
 
 
