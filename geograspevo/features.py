@@ -1357,8 +1357,11 @@ def straddle_frames(features: ObjectFeatures, frame: GraspFrame, windows: list[t
     the object, for a frame wider than ``max_width`` at its plane; none, one or two frames.
 
     ``windows`` are the thumb's and each finger's ``(lo, hi)`` offsets from the plane along the
-    spread axis, as for :func:`hand_position` (either sign). On each side, the outline points
-    (completed ones included) within a finger's window are the surface that finger closes onto;
+    spread axis, as for :func:`hand_position`. The fingers on one side put the thumb on the other,
+    which fixes the spread axis (``approach x closing``, the closing from the thumb's side:
+    :func:`candidates.side_candidates`), so each side reads the windows one way round only. On
+    each side, the outline points (completed ones included) within a finger's window are the
+    surface that finger closes onto;
     when every finger's window holds some and their farthest reaches ``min_gain`` or more short
     of the side's initial point, that point moves along ``closing`` to the farthest, and the
     frame is kept if it then fits the opening. The fingers then straddle the part of the object
@@ -1375,18 +1378,16 @@ def straddle_frames(features: ObjectFeatures, frame: GraspFrame, windows: list[t
     for side in (0, 1):
         sign = 1.0 if side == 1 else -1.0
         mine = frame.outline_side == side
-        best = None
-        for flip in (1.0, -1.0):  # the spread axis runs either way, with the thumb on either side
-            far = -np.inf
-            for lo, hi in windows[1:]:
-                a, b = sorted((flip * lo, flip * hi))
-                inside = mine & (along >= a) & (along <= b)
-                if not inside.any():
-                    far = None
-                    break
-                far = max(far, float(np.max(sign * reach[inside])))
-            if far is not None and (best is None or far < best):
-                best = far
+        spread = np.cross(frame.approach, sign * frame.closing)  # the hand's spread axis with the thumb opposite
+        flip = 1.0 if float(spread @ frame.axis) >= 0.0 else -1.0
+        best = -np.inf
+        for lo, hi in windows[1:]:
+            a, b = sorted((flip * lo, flip * hi))
+            inside = mine & (along >= a) & (along <= b)
+            if not inside.any():
+                best = None
+                break
+            best = max(best, float(np.max(sign * reach[inside])))
         current = sign * float((frame.initial[side] - features.centroid) @ frame.closing)
         if best is None or best > current - min_gain:
             continue

@@ -225,10 +225,21 @@ def test_parallel_jaws_close_square_across_the_object():
     assert result is not None and result.fingers.tolist() == [[1]]
 
 
-def test_square_rule_leaves_spread_fingers_alone():
-    # Several fingers are spread along the axis on purpose: the same skewed candidate is taken.
+def test_square_rule_leaves_spread_fingers_alone(monkeypatch):
+    # Several fingers are spread along the axis on purpose: they are ranked once, without the
+    # rule, and the spread tuple is taken.
+    import geograspevo.ranking as ranking_module
+
+    calls = []
+    real = ranking_module._rank_side
+    monkeypatch.setattr(ranking_module, "_rank_side", lambda *a, **k: calls.append(k.get("square", False)) or real(*a, **k))
     gripper = load_gripper("paper-3f")
     features, side = _jaw_case([[0.05, -0.04, 0.03], [0.05, 0.04, 0.03]], [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     side = SideCandidates(**{**side.__dict__, "fingers": (np.array([1]), np.array([2]))})
     result = rank_side(features, side, gripper, RankingWeights(), tol=0.00625)
     assert result is not None and result.fingers.tolist() == [[1, 2]]
+    assert calls == [False]
+    calls.clear()  # parallel jaws: the square pairs first
+    features, side = _jaw_case([[0.05, 0.0, 0.03]], [[1.0, 0.0, 0.0]])
+    assert rank_side(features, side, load_gripper("robotiq-2f-85"), RankingWeights(), tol=0.0055) is not None
+    assert calls == [True]
