@@ -1400,7 +1400,7 @@ def straddle_frames(features: ObjectFeatures, frame: GraspFrame, windows: list[t
         predicted[side] = True  # where the fingers' line crosses the plane: no point of the object
         found.append(dataclasses.replace(
             frame, initial=initial, initial_voxel=np.asarray(features.tree.query(initial)[1], dtype=np.int64),
-            width=width, initial_predicted=(predicted[0], predicted[1]),
+            width=width, initial_predicted=tuple(predicted),
         ))
     return found
 

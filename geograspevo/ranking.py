@@ -21,10 +21,10 @@ from .params import RankingWeights
 
 __all__ = ["TupleScores", "rank_side", "tuple_terms", "CURVATURE_RANGE_FLOOR"]
 
-CURVATURE_RANGE_FLOOR = 0.01
+CURVATURE_RANGE_FLOOR = 0.01  # per-set curvature normalisation never divides by less than this
 MIN_CONTACT_GAP_M = 0.002  # a thumb and a finger closer than this would be one contact
 JAW_SKEW_MAX_DEG = 10.0  # one opposing finger: the jaws' line at most this far off square across the object...
-JAW_SKEW_SLACK_M = 0.001  # ...give or take this along the spread axis (docs/algorithm.md, section 5)  # per-set curvature normalisation never divides by less than this
+JAW_SKEW_SLACK_M = 0.001  # ...give or take this along the spread axis (docs/algorithm.md, section 5)
 
 
 @dataclass(frozen=True, eq=False)
