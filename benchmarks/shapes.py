@@ -228,6 +228,24 @@ _STACKING_CUP = [(0.0, 0.0), (0.03, 0.0), (0.045, 0.06), (0.042, 0.06), (0.027, 
 _JAR = [(0.0, 0.0), (0.034, 0.0), (0.04, 0.008), (0.04, 0.075), (0.03, 0.085), (0.03, 0.095), (0.0, 0.095)]
 
 
+def tube(inner: float, outer: float, height: float, segments: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """A hollow cylinder (a roll of tape) standing on z = 0: radii ``inner`` < ``outer``, ``height`` tall."""
+    theta = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    rings = [(outer, 0.0), (outer, height), (inner, height), (inner, 0.0)]  # the section, round once
+    vertices = np.concatenate([np.c_[r * ring, np.full(segments, z)] for r, z in rings])
+    triangles = []
+    for k in range(4):
+        a, b = k * segments, ((k + 1) % 4) * segments
+        for j in range(segments):
+            j1 = (j + 1) % segments
+            triangles += [[a + j, a + j1, b + j1], [a + j, b + j1, b + j]]
+    return vertices, _outward(vertices, np.asarray(triangles))
+
+
+_WINE_GLASS = [(0.0, 0.0), (0.035, 0.0), (0.035, 0.004), (0.005, 0.01), (0.004, 0.08), (0.028, 0.095), (0.04, 0.13), (0.039, 0.175), (0.036, 0.175), (0.037, 0.13), (0.026, 0.1), (0.0, 0.09)]
+
+
 def _outward(v: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Triangles flipped, if need be, so that the enclosed volume is positive (normals outward)."""
     volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0
@@ -277,6 +295,13 @@ EXTRA_SHAPES = {
     "dumbbell": dumbbell,
     "wrench": lambda: _merged(box(0.18, 0.024, 0.022), _moved(box(0.045, 0.05, 0.022), (0.09, 0.0, 0.0005)), _moved(box(0.04, 0.045, 0.022), (-0.09, 0.0, 0.0005))),
     "vase": lambda: revolve([(0.0, 0.0), (0.035, 0.0), (0.045, 0.05), (0.03, 0.14), (0.022, 0.18), (0.026, 0.2), (0.0, 0.2)]),
+    # a fifth set (seed 11), written at the start of session 20, before any change of that session
+    "wine_glass": lambda: revolve(_WINE_GLASS),
+    "tape_roll": lambda: tube(0.038, 0.05, 0.048),
+    "tri_prism": lambda: revolve([(0.0, 0.0), (0.022, 0.0), (0.022, 0.2), (0.0, 0.2)], segments=3),
+    "hex_tin": lambda: revolve([(0.0, 0.0), (0.035, 0.0), (0.035, 0.12), (0.0, 0.12)], segments=6),
+    "cone": lambda: revolve([(0.0, 0.0), (0.045, 0.0), (0.008, 0.13), (0.0, 0.13)]),
+    "flashlight": lambda: revolve([(0.0, 0.0), (0.016, 0.0), (0.016, 0.15), (0.024, 0.16), (0.024, 0.2), (0.0, 0.2)]),
 }
 
 

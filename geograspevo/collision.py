@@ -12,11 +12,14 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, take_rows, voxel_representatives
 from .plane import project_2d, signed_distance
 
-__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
+__all__ = ["DepthView", "Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
 
 CLOSING_STROKE_M = 0.04  # a fingertip closes from this far outside its contact; the whole stroke must clear the table
 TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
 
+
+SEEN_EMPTY_TOLERANCE_M = 0.01  # a contact lies in seen-empty space when every depth around its pixel is this much farther
+SEEN_EMPTY_WINDOW_PX = 1  # ...over the (2 w + 1)^2 pixels around its projection
 
 OCCLUSION_ANGLE_RAD = 0.006  # a point's line of sight: scene points within this angle of it (about 5 mm at 0.8 m)
 OCCLUSION_TOLERANCE_M = 0.01  # an occluder is at least this much nearer to the camera than the point
@@ -42,6 +45,56 @@ class Obstacles:
         # Unbalanced: about 4 times faster to build; ball queries return the same sets.
         tree = cKDTree(points, balanced_tree=False, compact_nodes=False) if points.shape[0] else None
         return cls(plane=plane, points=points, owner=owner, tree=tree)
+
+
+@dataclass(frozen=True, eq=False)
+class DepthView:
+    """The camera's depth (z, m) per pixel of a depth image or organised cloud, NaN where it
+    measured nothing, with its intrinsics: what the camera saw along each line of sight.
+
+    A point the camera saw past (every depth measured around its pixel lies well beyond it) is
+    in empty space: nothing there for a fingertip to touch (a contact moved down off a tape
+    roll's rim into its hole, docs/algorithm.md "Seen-empty space")."""
+
+    z: np.ndarray  # (H, W) float64
+    intrinsics: object
+
+    @classmethod
+    def from_points(cls, points: np.ndarray, pixels: np.ndarray, intrinsics) -> "DepthView":
+        z = np.full(int(intrinsics.height) * int(intrinsics.width), np.nan)
+        z[pixels] = points[:, 2]
+        return cls(z=z.reshape(int(intrinsics.height), int(intrinsics.width)), intrinsics=intrinsics)
+
+    def seen_through(self, points: np.ndarray, tolerance: float = SEEN_EMPTY_TOLERANCE_M, window: int = SEEN_EMPTY_WINDOW_PX) -> np.ndarray:
+        """(K,) True where the camera saw past each of the (K, 3) points: every valid depth in
+        the ``(2 window + 1)^2`` pixels around its projection (at least one) lies more than
+        ``tolerance`` beyond it, so that the space there is empty. Points behind the camera,
+        outside the image or with no valid depth around them are not (nothing was seen)."""
+        points = np.asarray(points, dtype=np.float64)
+        k = points.shape[0]
+        out = np.zeros(k, dtype=bool)
+        zq = points[:, 2]
+        front = zq > 1e-6
+        if not front.any():
+            return out
+        intr = self.intrinsics
+        h, w = self.z.shape
+        u = np.full(k, -1, dtype=np.int64)
+        v = np.full(k, -1, dtype=np.int64)
+        u[front] = np.rint(intr.fx * points[front, 0] / zq[front] + intr.cx).astype(np.int64)
+        v[front] = np.rint(intr.fy * points[front, 1] / zq[front] + intr.cy).astype(np.int64)
+        inside = front & (u >= window) & (u < w - window) & (v >= window) & (v < h - window)
+        if not inside.any():
+            return out
+        offs = np.arange(-window, window + 1)
+        du, dv = np.meshgrid(offs, offs)
+        rows = v[inside][:, None] + dv.ravel()[None, :]
+        cols = u[inside][:, None] + du.ravel()[None, :]
+        depth = self.z[rows, cols]  # (Q, (2w+1)^2)
+        valid = np.isfinite(depth)
+        beyond = np.where(valid, depth > zq[inside][:, None] + tolerance, True)
+        out[inside] = valid.any(axis=1) & beyond.all(axis=1)
+        return out
 
 
 def tip_centres(points: np.ndarray, closing: np.ndarray, radius: float, is_thumb: bool) -> np.ndarray:

@@ -4,7 +4,9 @@ import numpy as np
 
 from geograspevo.collision import (
     OCCLUSION_TOLERANCE_M,
+    SEEN_EMPTY_TOLERANCE_M,
     TABLE_CLEARANCE_M,
+    DepthView,
     Obstacles,
     hidden_by_others,
     objects_clear,
@@ -213,3 +215,39 @@ def test_a_stroke_sweeping_another_objects_point_is_not_clear():
     ends = np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]])
     obstacles = Obstacles.build(None, np.array([[0.02, 0.1, 0.0]]), np.array([1]))
     assert strokes_clear_of_others(ends, np.repeat(outward, 2, axis=0), r, length, obstacles, 0).tolist() == [True, False]
+
+
+def _plate_with_hole(hole_half_px: int = 20, plate_z: float = 0.8, behind_z: float = 1.0):
+    """A depth image: a plate at ``plate_z`` with a square hole at the image centre through which
+    the camera sees a wall at ``behind_z``; the left tenth of the image measured nothing."""
+    k = Intrinsics(width=160, height=120, fx=200.0, fy=200.0, cx=79.5, cy=59.5)
+    v, u = np.mgrid[0:120, 0:160]
+    z = np.full((120, 160), plate_z)
+    hole = (np.abs(u - 79.5) <= hole_half_px) & (np.abs(v - 59.5) <= hole_half_px)
+    z[hole] = behind_z
+    valid = u >= 16
+    pixels = np.flatnonzero(valid.ravel())
+    zz = z.ravel()[pixels]
+    uu, vv = u.ravel()[pixels], v.ravel()[pixels]
+    points = np.c_[(uu - k.cx) * zz / k.fx, (vv - k.cy) * zz / k.fy, zz]
+    return DepthView.from_points(points, pixels, k), k
+
+
+def _at_pixel(k, u: float, v: float, z: float) -> list[float]:
+    return [(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z]
+
+
+def test_a_point_in_a_hole_the_camera_saw_through_lies_in_empty_space():
+    view, k = _plate_with_hole()
+    q = np.array([
+        _at_pixel(k, 79.5, 59.5, 0.8),  # in the plate's plane, inside the hole: the camera saw the wall behind it
+        _at_pixel(k, 79.5, 59.5, 0.9),  # between the plate and the wall, still seen through
+        _at_pixel(k, 79.5, 59.5, 1.0 - SEEN_EMPTY_TOLERANCE_M / 2),  # at the wall, within the tolerance: the wall itself
+        _at_pixel(k, 120.0, 59.5, 0.8),  # on the plate
+        _at_pixel(k, 120.0, 59.5, 0.9),  # behind the plate: hidden, not seen to be empty
+        _at_pixel(k, 79.5 + 20.0, 59.5, 0.8),  # on the hole's edge: the plate is among its pixels
+        _at_pixel(k, 5.0, 59.5, 0.5),  # where the camera measured nothing
+        _at_pixel(k, 200.0, 59.5, 0.5),  # outside the image
+        [0.0, 0.0, -0.5],  # behind the camera
+    ])
+    np.testing.assert_array_equal(view.seen_through(q), [True, True, False, False, False, False, False, False, False])

@@ -921,3 +921,43 @@ def test_mixed_pixels_no_longer_join_an_object_to_a_taller_one_behind_it():
     # An object with a grasp is left as it is: the same boxes for paper-3f, whose hand spans both.
     spans = detect(scene, "paper-3f", seed=0)
     assert len(spans.objects) == 1 and spans.objects[0].status == "ok"
+
+
+def _tape_roll_on_its_side():
+    """benchmarks/shapes.py's tape roll (radii 38 and 50 mm, 48 mm wide) on its round side, its
+    axis along x through (0, 0, 50 mm), and the distance of (K, 3) table-frame points to it."""
+    from benchmarks.shapes import tube
+
+    v, t = tube(0.038, 0.05, 0.048)
+    v = np.c_[v[:, 2] - 0.024, v[:, 1], v[:, 0] + 0.05]
+
+    def distance(p):
+        x, r = p[:, 0], np.hypot(p[:, 1], p[:, 2] - 0.05)
+        along = np.maximum(np.abs(x) - 0.024, 0.0)
+        across = np.maximum(np.maximum(0.038 - r, r - 0.05), 0.0)
+        return np.hypot(along, across)
+
+    return (v, t), distance
+
+
+@pytest.mark.parametrize("elevation, azimuth", [(60.0, 0.0), (30.0, 120.0)])
+@pytest.mark.parametrize("gripper_name", ["barrett-bh8", "paper-4f"])
+def test_no_contact_lies_where_the_camera_saw_through_a_hole(monkeypatch, gripper_name, elevation, azimuth):
+    """A tape roll on its side seen through its hole: a contact taken off its rim (moved down the
+    side a tip's diameter) or completed on its unseen face lands in the hole, where the camera
+    saw the table behind, and its fingertip closes on nothing. Such grasps are dropped
+    (docs/algorithm.md, "Seen-empty space"); without the check these views grasp the hole."""
+    from geograspevo import collision
+
+    mesh, distance = _tape_roll_on_its_side()
+    scene = rendered_view(mesh, elevation, azimuth, 0.7)
+    eye, table2cam = table_camera(elevation, azimuth, 0.7)
+
+    def worst_contact(result) -> float:
+        (roll,) = result.objects
+        assert roll.status == "ok", roll.reason
+        return max(float(distance(np.array([c.position for c in g.contacts]) @ table2cam + eye).max()) for g in roll.grasps)
+
+    assert worst_contact(detect(scene, gripper_name, seed=0)) <= 0.003
+    monkeypatch.setattr(collision.DepthView, "seen_through", lambda self, points, *a, **k: np.zeros(len(points), dtype=bool))
+    assert worst_contact(detect(scene, gripper_name, seed=0)) > 0.01

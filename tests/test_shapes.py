@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.shapes import EXTRA_SHAPES, SHAPES, box, main, revolve
+from benchmarks.shapes import EXTRA_SHAPES, SHAPES, box, main, revolve, tube
 from geograspevo.synth import load_mesh
 
 
@@ -37,6 +37,11 @@ def test_box_and_cylinder_volumes_are_exact():
     assert _volume(v, t) == pytest.approx(0.09 * 0.038 * 0.175)
     v, t = revolve([(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.0, 0.1)], segments=256)
     assert _volume(v, t) == pytest.approx(np.pi * 0.03**2 * 0.1, rel=1e-3)  # inscribed polygon
+    v, t = tube(0.038, 0.05, 0.048, segments=256)
+    assert _volume(v, t) == pytest.approx(np.pi * (0.05**2 - 0.038**2) * 0.048, rel=1e-3)  # the ring, hole excluded
+    hexagon = 6 * 0.5 * 0.035**2 * np.sin(np.pi / 3)  # six segments: a hexagonal prism of circumradius 35 mm
+    v, t = revolve([(0.0, 0.0), (0.035, 0.0), (0.035, 0.12), (0.0, 0.12)], segments=6)
+    assert _volume(v, t) == pytest.approx(hexagon * 0.12)
 
 
 def test_a_flipped_triangle_is_caught():
