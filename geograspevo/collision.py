@@ -20,6 +20,7 @@ TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (pla
 
 SEEN_EMPTY_TOLERANCE_M = 0.01  # a contact lies in seen-empty space when every depth around its pixel is this much farther
 SEEN_EMPTY_WINDOW_PX = 1  # ...over the (2 w + 1)^2 pixels around its projection
+VIEW_CONSISTENT_SHARE = 0.99  # a depth view is built only when this share of the points project back onto their own pixel
 
 OCCLUSION_ANGLE_RAD = 0.006  # a point's line of sight: scene points within this angle of it (about 5 mm at 0.8 m)
 OCCLUSION_TOLERANCE_M = 0.01  # an occluder is at least this much nearer to the camera than the point
@@ -60,10 +61,26 @@ class DepthView:
     intrinsics: object
 
     @classmethod
-    def from_points(cls, points: np.ndarray, pixels: np.ndarray, intrinsics) -> "DepthView":
-        z = np.full(int(intrinsics.height) * int(intrinsics.width), np.nan)
-        z[pixels] = points[:, 2]
-        return cls(z=z.reshape(int(intrinsics.height), int(intrinsics.width)), intrinsics=intrinsics)
+    def from_points(cls, points: np.ndarray, pixels: np.ndarray, intrinsics) -> "DepthView | None":
+        """The view of a scene's (N, 3) points at their flat pixel indices ``pixels`` (N,), or None
+        when fewer than ``VIEW_CONSISTENT_SHARE`` of them project back onto their own pixel
+        through ``intrinsics`` (an organised cloud that is no pinhole camera-frame cloud: rotated,
+        distorted, or of another grid size than its intrinsics say). Points at z <= 0 (an
+        organised cloud's invalid pixels stored as zeros) count as no measurement."""
+        points = np.asarray(points, dtype=np.float64)
+        w, h = int(intrinsics.width), int(intrinsics.height)
+        z_all = points[:, 2]
+        valid = np.isfinite(points).all(axis=1) & (z_all > 0)
+        if not valid.any():
+            return None
+        p, px = points[valid], np.asarray(pixels)[valid]
+        u = np.rint(intrinsics.fx * p[:, 0] / p[:, 2] + intrinsics.cx)
+        v = np.rint(intrinsics.fy * p[:, 1] / p[:, 2] + intrinsics.cy)
+        if np.mean((u == px % w) & (v == px // w)) < VIEW_CONSISTENT_SHARE:
+            return None
+        z = np.full(h * w, np.nan)
+        z[px] = p[:, 2]
+        return cls(z=z.reshape(h, w), intrinsics=intrinsics)
 
     def seen_through(self, points: np.ndarray, tolerance: float = SEEN_EMPTY_TOLERANCE_M, window: int = SEEN_EMPTY_WINDOW_PX) -> np.ndarray:
         """(K,) True where the camera saw past each of the (K, 3) points: every valid depth in
@@ -74,7 +91,7 @@ class DepthView:
         k = points.shape[0]
         out = np.zeros(k, dtype=bool)
         zq = points[:, 2]
-        front = zq > 1e-6
+        front = np.isfinite(points).all(axis=1) & (zq > 1e-6)
         if not front.any():
             return out
         intr = self.intrinsics

@@ -964,7 +964,7 @@ def detect(
             camera_frame = True
             if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
                 veils = _veil_finder(points, scene, params)
-            if _organised(scene):
+            if _organised(scene):  # None when the points do not project back onto their pixels
                 view = DepthView.from_points(points, scene.pixels, scene.intrinsics)
     if filtered.size == 0:
         raise GeometryError(

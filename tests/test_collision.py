@@ -251,3 +251,25 @@ def test_a_point_in_a_hole_the_camera_saw_through_lies_in_empty_space():
         [0.0, 0.0, -0.5],  # behind the camera
     ])
     np.testing.assert_array_equal(view.seen_through(q), [True, True, False, False, False, False, False, False, False])
+
+
+def test_pixels_that_measured_nothing_do_not_count_and_an_inconsistent_grid_gets_no_view():
+    view, k = _plate_with_hole()
+    z = view.z.copy()
+    z[59:61, 79:81] = np.nan  # the hole's middle four pixels measured nothing
+    holed = DepthView(z=z, intrinsics=k)
+    q = np.array([_at_pixel(k, 79.0, 59.0, 0.8), _at_pixel(k, 120.0, 59.5, 0.8)])
+    np.testing.assert_array_equal(holed.seen_through(q), [True, False])  # the window's measured pixels all see past it
+    # zeros (an organised cloud's invalid points) are no measurement either
+    v, u = np.mgrid[0:120, 0:160]
+    pixels = np.flatnonzero(np.ones(120 * 160, dtype=bool))
+    zz = np.where((np.abs(u - 79.5) <= 3) & (np.abs(v - 59.5) <= 3), 0.0, 1.0).ravel()
+    pts = np.c_[(u.ravel() - k.cx) * zz / k.fx, (v.ravel() - k.cy) * zz / k.fy, zz]
+    plate = DepthView.from_points(pts, pixels, k)
+    assert np.isnan(plate.z[59:61, 79:81]).all()
+    assert not plate.seen_through(np.array(_at_pixel(k, 79.5, 59.5, 0.8))[None])[0]  # nothing measured: not judged
+    # the same points turned 30 degrees about the optical axis no longer project onto their pixels
+    c, s_ = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    turned = pts @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]).T
+    assert DepthView.from_points(turned, pixels, k) is None
+    assert DepthView.from_points(pts, pixels, k) is not None
