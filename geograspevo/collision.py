@@ -20,7 +20,8 @@ TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (pla
 
 SEEN_EMPTY_TOLERANCE_M = 0.01  # a contact lies in seen-empty space when every depth around its pixel is this much farther
 SEEN_EMPTY_WINDOW_PX = 1  # ...over the (2 w + 1)^2 pixels around its projection
-VIEW_CONSISTENT_SHARE = 0.99  # a depth view is built only when this share of the points project back onto their own pixel
+VIEW_CONSISTENT_SHARE = 0.99  # a depth view is built only when this share of the points project back onto their own pixel...
+VIEW_CHECK_POINTS = 20_000  # ...of about this many of them, evenly spread
 
 OCCLUSION_ANGLE_RAD = 0.006  # a point's line of sight: scene points within this angle of it (about 5 mm at 0.8 m)
 OCCLUSION_TOLERANCE_M = 0.01  # an occluder is at least this much nearer to the camera than the point
@@ -63,23 +64,26 @@ class DepthView:
     @classmethod
     def from_points(cls, points: np.ndarray, pixels: np.ndarray, intrinsics) -> "DepthView | None":
         """The view of a scene's (N, 3) points at their flat pixel indices ``pixels`` (N,), or None
-        when fewer than ``VIEW_CONSISTENT_SHARE`` of them project back onto their own pixel
-        through ``intrinsics`` (an organised cloud that is no pinhole camera-frame cloud: rotated,
-        distorted, or of another grid size than its intrinsics say). Points at z <= 0 (an
-        organised cloud's invalid pixels stored as zeros) count as no measurement."""
+        when fewer than ``VIEW_CONSISTENT_SHARE`` of them (of every k-th, about
+        ``VIEW_CHECK_POINTS``) project back onto their own pixel through ``intrinsics``: an
+        organised cloud that is no pinhole camera-frame cloud (rotated, distorted, or of another
+        grid size than its intrinsics say). Points at z <= 0 (an organised cloud's invalid
+        pixels stored as zeros) count as no measurement."""
         points = np.asarray(points, dtype=np.float64)
         w, h = int(intrinsics.width), int(intrinsics.height)
         z_all = points[:, 2]
-        valid = np.isfinite(points).all(axis=1) & (z_all > 0)
-        if not valid.any():
+        valid = np.flatnonzero(np.isfinite(z_all) & (z_all > 0))  # (a scene's points are finite; x and y too)
+        if valid.size == 0:
             return None
-        p, px = points[valid], np.asarray(pixels)[valid]
+        px, zv = np.asarray(pixels)[valid], z_all[valid]
+        step = max(1, valid.size // VIEW_CHECK_POINTS)  # every step-th point tells the grid as well as all of them
+        p, q = points[valid[::step]], px[::step]
         u = np.rint(intrinsics.fx * p[:, 0] / p[:, 2] + intrinsics.cx)
         v = np.rint(intrinsics.fy * p[:, 1] / p[:, 2] + intrinsics.cy)
-        if np.mean((u == px % w) & (v == px // w)) < VIEW_CONSISTENT_SHARE:
+        if np.mean((u == q % w) & (v == q // w)) < VIEW_CONSISTENT_SHARE:
             return None
         z = np.full(h * w, np.nan)
-        z[px] = p[:, 2]
+        z[px] = zv
         return cls(z=z.reshape(h, w), intrinsics=intrinsics)
 
     def seen_through(self, points: np.ndarray, tolerance: float = SEEN_EMPTY_TOLERANCE_M, window: int = SEEN_EMPTY_WINDOW_PX) -> np.ndarray:
