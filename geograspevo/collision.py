@@ -12,16 +12,11 @@ from scipy.spatial import cKDTree
 from .geometry import SightLines, take_rows, voxel_representatives
 from .plane import project_2d, signed_distance
 
-__all__ = ["DepthView", "Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
+__all__ = ["Obstacles", "tip_centres", "table_clear", "objects_clear", "strokes_clear_of_others", "hidden_by_others", "outside_view"]
 
 CLOSING_STROKE_M = 0.04  # a fingertip closes from this far outside its contact; the whole stroke must clear the table
 TABLE_CLEARANCE_M = 0.002  # a tip stays this far above the estimated table (plane-fit and sensor noise)
 
-
-SEEN_EMPTY_TOLERANCE_M = 0.01  # a contact lies in seen-empty space when every depth around its pixel is this much farther
-SEEN_EMPTY_WINDOW_PX = 1  # ...over the (2 w + 1)^2 pixels around its projection
-VIEW_CONSISTENT_SHARE = 0.99  # a depth view is built only when this share of the points project back onto their own pixel...
-VIEW_CHECK_POINTS = 20_000  # ...of about this many of them, evenly spread
 
 OCCLUSION_ANGLE_RAD = 0.006  # a point's line of sight: scene points within this angle of it (about 5 mm at 0.8 m)
 OCCLUSION_TOLERANCE_M = 0.01  # an occluder is at least this much nearer to the camera than the point
@@ -47,75 +42,6 @@ class Obstacles:
         # Unbalanced: about 4 times faster to build; ball queries return the same sets.
         tree = cKDTree(points, balanced_tree=False, compact_nodes=False) if points.shape[0] else None
         return cls(plane=plane, points=points, owner=owner, tree=tree)
-
-
-@dataclass(frozen=True, eq=False)
-class DepthView:
-    """The camera's depth (z, m) per pixel of a depth image or organised cloud, NaN where it
-    measured nothing, with its intrinsics: what the camera saw along each line of sight.
-
-    A point the camera saw past (every depth measured around its pixel lies well beyond it) is
-    in empty space: nothing there for a fingertip to touch (a contact moved down off a tape
-    roll's rim into its hole, docs/algorithm.md "Seen-empty space")."""
-
-    z: np.ndarray  # (H, W) float64
-    intrinsics: object
-
-    @classmethod
-    def from_points(cls, points: np.ndarray, pixels: np.ndarray, intrinsics) -> "DepthView | None":
-        """The view of a scene's (N, 3) points at their flat pixel indices ``pixels`` (N,), or None
-        when fewer than ``VIEW_CONSISTENT_SHARE`` of them (of every k-th, about
-        ``VIEW_CHECK_POINTS``) project back onto their own pixel through ``intrinsics``: an
-        organised cloud that is no pinhole camera-frame cloud (rotated, distorted, or of another
-        grid size than its intrinsics say). Points at z <= 0 (an organised cloud's invalid
-        pixels stored as zeros) count as no measurement."""
-        points = np.asarray(points, dtype=np.float64)
-        w, h = int(intrinsics.width), int(intrinsics.height)
-        z_all = points[:, 2]
-        valid = np.flatnonzero(np.isfinite(z_all) & (z_all > 0))  # (a scene's points are finite; x and y too)
-        if valid.size == 0:
-            return None
-        px, zv = np.asarray(pixels)[valid], z_all[valid]
-        step = max(1, valid.size // VIEW_CHECK_POINTS)  # every step-th point tells the grid as well as all of them
-        p, q = points[valid[::step]], px[::step]
-        u = np.rint(intrinsics.fx * p[:, 0] / p[:, 2] + intrinsics.cx)
-        v = np.rint(intrinsics.fy * p[:, 1] / p[:, 2] + intrinsics.cy)
-        if np.mean((u == q % w) & (v == q // w)) < VIEW_CONSISTENT_SHARE:
-            return None
-        z = np.full(h * w, np.nan)
-        z[px] = zv
-        return cls(z=z.reshape(h, w), intrinsics=intrinsics)
-
-    def seen_through(self, points: np.ndarray, tolerance: float = SEEN_EMPTY_TOLERANCE_M, window: int = SEEN_EMPTY_WINDOW_PX) -> np.ndarray:
-        """(K,) True where the camera saw past each of the (K, 3) points: every valid depth in
-        the ``(2 window + 1)^2`` pixels around its projection (at least one) lies more than
-        ``tolerance`` beyond it, so that the space there is empty. Points behind the camera,
-        outside the image or with no valid depth around them are not (nothing was seen)."""
-        points = np.asarray(points, dtype=np.float64)
-        k = points.shape[0]
-        out = np.zeros(k, dtype=bool)
-        zq = points[:, 2]
-        front = np.isfinite(points).all(axis=1) & (zq > 1e-6)
-        if not front.any():
-            return out
-        intr = self.intrinsics
-        h, w = self.z.shape
-        u = np.full(k, -1, dtype=np.int64)
-        v = np.full(k, -1, dtype=np.int64)
-        u[front] = np.rint(intr.fx * points[front, 0] / zq[front] + intr.cx).astype(np.int64)
-        v[front] = np.rint(intr.fy * points[front, 1] / zq[front] + intr.cy).astype(np.int64)
-        inside = front & (u >= window) & (u < w - window) & (v >= window) & (v < h - window)
-        if not inside.any():
-            return out
-        offs = np.arange(-window, window + 1)
-        du, dv = np.meshgrid(offs, offs)
-        rows = v[inside][:, None] + dv.ravel()[None, :]
-        cols = u[inside][:, None] + du.ravel()[None, :]
-        depth = self.z[rows, cols]  # (Q, (2w+1)^2)
-        valid = np.isfinite(depth)
-        beyond = np.where(valid, depth > zq[inside][:, None] + tolerance, True)
-        out[inside] = valid.any(axis=1) & beyond.all(axis=1)
-        return out
 
 
 def tip_centres(points: np.ndarray, closing: np.ndarray, radius: float, is_thumb: bool) -> np.ndarray:

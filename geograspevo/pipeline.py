@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from .candidates import side_candidates
 from .cluster import Cluster, euclidean_clusters
 from .collision import (
-    CLOSING_STROKE_M, TABLE_CLEARANCE_M, DepthView, Obstacles, columns_clear, hidden_by_others, objects_clear, outside_view, own_clear, own_columns, own_points,
+    CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, columns_clear, hidden_by_others, objects_clear, outside_view, own_clear, own_columns, own_points,
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
@@ -48,7 +48,6 @@ OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within t
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
 SLOPE_REASON = "every grasp's side contacts face up or down by more than"
-SEEN_EMPTY_STEPS = 5  # points along a fingertip's line, from its contact to a tip's width past it, tested for seen-empty space
 SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
 
 
@@ -276,10 +275,7 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
     ``intrinsics`` (given for an object cut by the image border), start outside the image (and,
     with ``check_occluders``, behind another object); and, with ``slopes`` (the frame is wide
     against the normals' neighbourhood) and a table, those whose every side contact faces up,
-    or every one down, too steeply for the squeeze to hold (:func:`_squeeze_holds`); and, for
-    a depth image or an organised cloud (``obstacles.cache["view"]``, a
-    :class:`~geograspevo.collision.DepthView`), those with a fingertip that would close on
-    nothing through space the camera saw to be empty (:func:`_in_seen_empty_space`).
+    or every one down, too steeply for the squeeze to hold (:func:`_squeeze_holds`).
 
     The hand closes along its mean line (:func:`_stroke_starts`), with rim contacts moved down as
     :func:`_off_the_rim` will move them. Returns the surviving :class:`TupleScores` (None if none)
@@ -325,41 +321,11 @@ def _stroke_filter(ts, features, gripper: GripperSpec, params: DetectParams, pla
                 f"{SLOPE_REASON} {limit:.0f} degrees (the friction angle at friction {friction:g}, plus "
                 f"{SLOPE_MARGIN_DEG:g}): a level squeeze would press the object into the table, or lift it out of the hand, and it would slip"
             )
-    view = obstacles.cache.get("view") if obstacles is not None else None
-    if view is not None and keep.any() and camera_outside(features):
-        empty = _in_seen_empty_space(positions[keep], moved[keep] > 0, gripper.tip_size_m, view)
-        rejected["empty"] += int(empty.sum())
-        keep[np.flatnonzero(keep)[empty]] = False
-        if not keep.any():
-            reason = (
-                "every grasp has a fingertip that would close on nothing: its contact lies in space the camera "
-                "saw through (a hole, an undercut side, beside the object)"
-            )
     if not keep.any():
         return None, reason
     if keep.all():
         return ts, ""
     return dataclasses.replace(ts, thumb=ts.thumb[keep], fingers=ts.fingers[keep], score=ts.score[keep], terms=ts.terms[keep]), ""
-
-
-def _in_seen_empty_space(positions: np.ndarray, moved: np.ndarray, tip_size: float, view: DepthView) -> np.ndarray:
-    """(G,) whether a fingertip of G grasps ((G, K, 3) contacts, thumb first) would close on
-    nothing where the camera saw empty space (docs/algorithm.md, "Seen-empty space").
-
-    A contact moved off a rim (``moved`` (G, K)) is assumed to lie on the side under the rim;
-    where the camera saw past it (:meth:`DepthView.seen_through`), the side is not there (a tape
-    roll's hole, a side that recedes under its rim). A completed contact lies where the
-    object's mirror image puts its far side; where the camera saw past it, and past every point
-    of the fingertip's line for a tip's width further on (``SEEN_EMPTY_STEPS`` points), the
-    tip would close on nothing for at least that long (the mirror image of a ring's near face
-    beyond its end). An observed contact is a point the camera saw: never in empty space."""
-    g, k, _ = positions.shape
-    c = _closing_lines(positions)
-    inward = np.concatenate([c[:, None], np.repeat(-c[:, None], k - 1, axis=1)], axis=1)  # each tip's way in
-    steps = np.linspace(0.0, tip_size, SEEN_EMPTY_STEPS)
-    probes = positions[:, :, None, :] + steps[None, None, :, None] * inward[:, :, None, :]  # (G, K, S, 3)
-    seen = view.seen_through(probes.reshape(-1, 3)).reshape(g, k, steps.size)
-    return (seen.all(axis=2) | (seen[:, :, 0] & moved)).any(axis=1)
 
 
 def _friction(params: DetectParams, gripper: GripperSpec) -> float:
@@ -464,7 +430,7 @@ def grasp_object(
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
     reasons: list[str] = []
-    rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0, "empty": 0, "others": 0}
+    rejected = {"table": 0, "objects": 0, "self": 0, "opening": 0, "approach": 0, "occluded": 0, "slope": 0, "others": 0}
     side_masks: dict[int, list[np.ndarray]] = {}
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
     fallback = None  # (tuples, frame, sides, scores, features, rejected) of the first frame whose every tuple sweeps another object
@@ -953,7 +919,6 @@ def detect(
         raise GeometryError("the scene has no finite points", source=scene.path)
 
     veils = None
-    view = None  # what the camera saw along each line of sight (depth images and organised clouds)
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
             warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
@@ -964,8 +929,6 @@ def detect(
             camera_frame = True
             if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
                 veils = _veil_finder(points, scene, params)
-            if _organised(scene):  # None when the points do not project back onto their pixels
-                view = DepthView.from_points(points, scene.pixels, scene.intrinsics)
     if filtered.size == 0:
         raise GeometryError(
             f"no point lies inside the band-pass box (x {params.filter.x_min}..{params.filter.x_max}, "
@@ -1007,7 +970,7 @@ def detect(
                 "the origin is not the camera (a world frame?), so the plane's normal points away from it"
             )
             plane, cand_idx, clusters, n_small = flipped, f_idx, f_clusters, f_small
-            veils = view = None  # the origin is no camera: no line of sight to judge a veil by
+            veils = None  # the origin is no camera: no line of sight to judge a veil by
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
@@ -1029,10 +992,7 @@ def detect(
         sub = np.arange(0, cand_idx.size, step)
         if dropped is not None:
             sub = sub[~dropped[sub]]
-        built = Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
-        if view is not None:
-            built.cache["view"] = view
-        return built
+        return Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
 
     with timer("cluster"):
         obstacles = build_obstacles([c.indices for c in on_table])

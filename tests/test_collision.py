@@ -4,9 +4,7 @@ import numpy as np
 
 from geograspevo.collision import (
     OCCLUSION_TOLERANCE_M,
-    SEEN_EMPTY_TOLERANCE_M,
     TABLE_CLEARANCE_M,
-    DepthView,
     Obstacles,
     hidden_by_others,
     objects_clear,
@@ -215,61 +213,3 @@ def test_a_stroke_sweeping_another_objects_point_is_not_clear():
     ends = np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]])
     obstacles = Obstacles.build(None, np.array([[0.02, 0.1, 0.0]]), np.array([1]))
     assert strokes_clear_of_others(ends, np.repeat(outward, 2, axis=0), r, length, obstacles, 0).tolist() == [True, False]
-
-
-def _plate_with_hole(hole_half_px: int = 20, plate_z: float = 0.8, behind_z: float = 1.0):
-    """A depth image: a plate at ``plate_z`` with a square hole at the image centre through which
-    the camera sees a wall at ``behind_z``; the left tenth of the image measured nothing."""
-    k = Intrinsics(width=160, height=120, fx=200.0, fy=200.0, cx=79.5, cy=59.5)
-    v, u = np.mgrid[0:120, 0:160]
-    z = np.full((120, 160), plate_z)
-    hole = (np.abs(u - 79.5) <= hole_half_px) & (np.abs(v - 59.5) <= hole_half_px)
-    z[hole] = behind_z
-    valid = u >= 16
-    pixels = np.flatnonzero(valid.ravel())
-    zz = z.ravel()[pixels]
-    uu, vv = u.ravel()[pixels], v.ravel()[pixels]
-    points = np.c_[(uu - k.cx) * zz / k.fx, (vv - k.cy) * zz / k.fy, zz]
-    return DepthView.from_points(points, pixels, k), k
-
-
-def _at_pixel(k, u: float, v: float, z: float) -> list[float]:
-    return [(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z]
-
-
-def test_a_point_in_a_hole_the_camera_saw_through_lies_in_empty_space():
-    view, k = _plate_with_hole()
-    q = np.array([
-        _at_pixel(k, 79.5, 59.5, 0.8),  # in the plate's plane, inside the hole: the camera saw the wall behind it
-        _at_pixel(k, 79.5, 59.5, 0.9),  # between the plate and the wall, still seen through
-        _at_pixel(k, 79.5, 59.5, 1.0 - SEEN_EMPTY_TOLERANCE_M / 2),  # at the wall, within the tolerance: the wall itself
-        _at_pixel(k, 120.0, 59.5, 0.8),  # on the plate
-        _at_pixel(k, 120.0, 59.5, 0.9),  # behind the plate: hidden, not seen to be empty
-        _at_pixel(k, 79.5 + 20.0, 59.5, 0.8),  # on the hole's edge: the plate is among its pixels
-        _at_pixel(k, 5.0, 59.5, 0.5),  # where the camera measured nothing
-        _at_pixel(k, 200.0, 59.5, 0.5),  # outside the image
-        [0.0, 0.0, -0.5],  # behind the camera
-    ])
-    np.testing.assert_array_equal(view.seen_through(q), [True, True, False, False, False, False, False, False, False])
-
-
-def test_pixels_that_measured_nothing_do_not_count_and_an_inconsistent_grid_gets_no_view():
-    view, k = _plate_with_hole()
-    z = view.z.copy()
-    z[59:61, 79:81] = np.nan  # the hole's middle four pixels measured nothing
-    holed = DepthView(z=z, intrinsics=k)
-    q = np.array([_at_pixel(k, 79.0, 59.0, 0.8), _at_pixel(k, 120.0, 59.5, 0.8)])
-    np.testing.assert_array_equal(holed.seen_through(q), [True, False])  # the window's measured pixels all see past it
-    # zeros (an organised cloud's invalid points) are no measurement either
-    v, u = np.mgrid[0:120, 0:160]
-    pixels = np.flatnonzero(np.ones(120 * 160, dtype=bool))
-    zz = np.where((np.abs(u - 79.5) <= 3) & (np.abs(v - 59.5) <= 3), 0.0, 1.0).ravel()
-    pts = np.c_[(u.ravel() - k.cx) * zz / k.fx, (v.ravel() - k.cy) * zz / k.fy, zz]
-    plate = DepthView.from_points(pts, pixels, k)
-    assert np.isnan(plate.z[59:61, 79:81]).all()
-    assert not plate.seen_through(np.array(_at_pixel(k, 79.5, 59.5, 0.8))[None])[0]  # nothing measured: not judged
-    # the same points turned 30 degrees about the optical axis no longer project onto their pixels
-    c, s_ = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
-    turned = pts @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]).T
-    assert DepthView.from_points(turned, pixels, k) is None
-    assert DepthView.from_points(pts, pixels, k) is not None
