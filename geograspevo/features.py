@@ -1354,55 +1354,58 @@ def hand_position(features: ObjectFeatures, frame: GraspFrame, windows: list[tup
 
 def straddle_frames(features: ObjectFeatures, frame: GraspFrame, windows: list[tuple[float, float]], max_width: float, min_gain: float) -> list[GraspFrame]:
     """``frame`` with one initial point moved nearer along ``closing`` to where the fingers meet
-    the object, for a frame wider than ``max_width`` at its plane; none, one or two frames.
+    the object, for a frame wider than ``max_width`` at its plane: :func:`straddle_frame` for
+    side A, then side B, those that exist (none, one or two frames)."""
+    found = (straddle_frame(features, frame, windows, max_width, min_gain, side) for side in (0, 1))
+    return [f for f in found if f is not None]
+
+
+def straddle_frame(features: ObjectFeatures, frame: GraspFrame, windows: list[tuple[float, float]], max_width: float, min_gain: float, side: int) -> GraspFrame | None:
+    """``frame`` with the initial point of ``side`` (0 = A, 1 = B) moved nearer along ``closing``
+    to where the fingers on that side meet the object, or None.
 
     ``windows`` are the thumb's and each finger's ``(lo, hi)`` offsets from the plane along the
     spread axis, as for :func:`hand_position`. The fingers on one side put the thumb on the other,
     which fixes the spread axis (``approach x closing``, the closing from the thumb's side:
-    :func:`candidates.side_candidates`), so each side reads the windows one way round only. On
-    each side, the outline points (completed ones included) within a finger's window are the
-    surface that finger closes onto;
-    when every finger's window holds some and their farthest reaches ``min_gain`` or more short
-    of the side's initial point, that point moves along ``closing`` to the farthest, and the
-    frame is kept if it then fits the opening. The fingers then straddle the part of the object
-    the thumb closes onto: a lying cross's arm, whose middle is 160 mm across either way, is
-    held with the thumb on that arm's end and the fingers on the crossing arm's far face, either
-    side of it.
+    :func:`candidates.side_candidates`), so the side reads the windows one way round only. The
+    side's outline points (completed ones included) within a finger's window are the surface
+    that finger closes onto; when every finger's window holds some and their farthest reaches
+    ``min_gain`` or more short of the side's initial point, that point moves along ``closing``
+    to the farthest, and the frame is kept if it then fits the opening (``max_width``). The
+    fingers then straddle the part of the object the thumb closes onto: a lying cross's arm,
+    whose middle is 160 mm across either way, is held with the thumb on that arm's end and the
+    fingers on the crossing arm's far face, either side of it.
     """
     if frame.outline is None or frame.outline.size == 0 or not np.isfinite(frame.middle) or len(windows) < 2:
-        return []
+        return None
     points, _ = outline_points(features, frame)
     along = (points - features.centroid) @ frame.axis - frame.middle
     reach = (points - features.centroid) @ frame.closing
-    found = []
-    for side in (0, 1):
-        sign = 1.0 if side == 1 else -1.0
-        mine = frame.outline_side == side
-        spread = np.cross(frame.approach, sign * frame.closing)  # the hand's spread axis with the thumb opposite
-        flip = 1.0 if float(spread @ frame.axis) >= 0.0 else -1.0
-        best = -np.inf
-        for lo, hi in windows[1:]:
-            a, b = sorted((flip * lo, flip * hi))
-            inside = mine & (along >= a) & (along <= b)
-            if not inside.any():
-                best = None
-                break
-            best = max(best, float(np.max(sign * reach[inside])))
-        current = sign * float((frame.initial[side] - features.centroid) @ frame.closing)
-        if best is None or best > current - min_gain:
-            continue
-        initial = frame.initial.copy()
-        initial[side] = initial[side] - (current - best) * sign * frame.closing
-        width = float((initial[1] - initial[0]) @ frame.closing)
-        if width > max_width:
-            continue
-        predicted = list(frame.initial_predicted)
-        predicted[side] = True  # where the fingers' line crosses the plane: no point of the object
-        found.append(dataclasses.replace(
-            frame, initial=initial, initial_voxel=np.asarray(features.tree.query(initial)[1], dtype=np.int64),
-            width=width, initial_predicted=tuple(predicted),
-        ))
-    return found
+    sign = 1.0 if side == 1 else -1.0
+    mine = frame.outline_side == side
+    spread = np.cross(frame.approach, sign * frame.closing)  # the hand's spread axis with the thumb opposite
+    flip = 1.0 if float(spread @ frame.axis) >= 0.0 else -1.0
+    best = -np.inf
+    for lo, hi in windows[1:]:
+        a, b = sorted((flip * lo, flip * hi))
+        inside = mine & (along >= a) & (along <= b)
+        if not inside.any():  # a finger that meets nothing of this side
+            return None
+        best = max(best, float(np.max(sign * reach[inside])))
+    current = sign * float((frame.initial[side] - features.centroid) @ frame.closing)
+    if best > current - min_gain:
+        return None
+    initial = frame.initial.copy()
+    initial[side] = initial[side] - (current - best) * sign * frame.closing
+    width = float((initial[1] - initial[0]) @ frame.closing)
+    if width > max_width:
+        return None
+    predicted = list(frame.initial_predicted)
+    predicted[side] = True  # where the fingers' line crosses the plane: no point of the object
+    return dataclasses.replace(
+        frame, initial=initial, initial_voxel=np.asarray(features.tree.query(initial)[1], dtype=np.int64),
+        width=width, initial_predicted=tuple(predicted),
+    )
 
 
 def shifted_frame(features: ObjectFeatures, frame: GraspFrame, middle: float, params: ObjectParams = ObjectParams()) -> GraspFrame | None:

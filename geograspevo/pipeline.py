@@ -20,7 +20,7 @@ from .collision import (
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
-from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frames, with_outline
+from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frame, with_outline
 from .filtering import band_pass, veil_points
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -486,14 +486,12 @@ def grasp_object(
 
     def queue_straddles(frame) -> None:
         """Retry ``frame``, after its moved plane, with the fingers' side where they meet the
-        object (:func:`features.straddle_frames`; not for an object cut by the image border)."""
+        object, side A first (:func:`features.straddle_frame`, built when its turn comes; not for
+        an object cut by the image border)."""
         if cut:
             return
-        with timer("features"):
-            straddles = straddle_frames(features, frame, windows, gripper.max_opening_m, gripper.tip_size_m)
-        for straddle in reversed(straddles):  # the first is tried first
-            log.debug("object %d: %s frame wider than the opening, its fingers to straddle at %.3f m", object_id, frame.name, straddle.width)
-            retry.append((lambda f=straddle: f, False, True, True))
+        for side in (1, 0):  # the retry list is a stack: side A is tried first
+            retry.append((lambda f=frame, s=side: straddle_frame(features, f, windows, gripper.max_opening_m, gripper.tip_size_m, s), False, True, True))
 
     while True:
         with timer("features"):

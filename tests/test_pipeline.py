@@ -638,7 +638,7 @@ def test_fingers_spread_wider_than_an_arm_straddle_the_crossing_arm(elevation, a
     62 mm of which stand free of the crossing arm, no plane holds the whole hand, and across or
     along the middle the cross is 160 mm, over the 150 mm opening. The fingers can straddle an
     arm, though: the thumb on its end, the fingers on the crossing arm's far face, either side
-    of it, 98 mm across (features.straddle_frames). Without that, the hand closed diagonally
+    of it, 98 mm across (features.straddle_frame). Without that, the hand closed diagonally
     over the inside corner between two arms, a tip on two faces at 45 degrees to its line."""
     import geograspevo.pipeline as pipeline_module
 
@@ -660,7 +660,7 @@ def test_fingers_spread_wider_than_an_arm_straddle_the_crossing_arm(elevation, a
 
     ok, where = straddles()
     assert ok, where
-    monkeypatch.setattr(pipeline_module, "straddle_frames", lambda *a, **k: [])
+    monkeypatch.setattr(pipeline_module, "straddle_frame", lambda *a, **k: None)
     ok, where = straddles()
     assert not ok, where
 
