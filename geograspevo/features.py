@@ -61,6 +61,20 @@ FACE_WINDOW_DEG = 4  # ...vote for their direction modulo 90 degrees; a face dir
 FACE_MIN_SHARE = 0.5  # ...holding at least this share of them...
 FACE_MIN_NORMALS = 30  # ...of at least this many
 FACE_NEW_DEG = 10.0  # the nearer face direction replaces the PCA axis when that lies further than this from both
+TAPER_DIRECTIONS = 2000  # a lying tapered body's axis (_taper_axis): candidate directions over a hemisphere...
+TAPER_TOLERANCE_DEG = 2.0  # ...each the densest band of normals n . a this wide either side of a value...
+TAPER_MIN_SHARE = 0.35  # ...holding at least this share of the distinct side normals...
+TAPER_HALF_ANGLE_DEG = (8.0, 30.0)  # ...at a half-angle in this range (a cylinder's is 0: the round-body vote's; a bowl on its rim 36 to 40)...
+TAPER_MIN_ARC_DEG = 80.0  # ...spread round the axis over at least this arc...
+TAPER_MAX_GAP_DEG = 10.0  # ...with no gap wider than this (a box's three faces lie on a cone about its diagonal)...
+TAPER_RISE_DEG = 10.0  # ...and the axis rising within this of the half-angle: resting on its side
+TAPER_DISTINCT = 0.05  # side normals closer than this (on a grid of unit vectors) count once: a flat base is one
+PCA_AMBIGUOUS_RATIO = 0.5  # a footprint whose PCA spreads this much across as along has no PCA axis to trust...
+FACE_PEAK_APART_DEG = 15  # ...and its axis is the direction of a side face, or at right angles to one (the most level normals within this either side...
+FACE_PEAK_SHARE = 0.1  # ...and at least this share of them...
+FACE_FLAT_SHARE = 0.5  # ...and of those within FACE_PEAK_APART_DEG: a flat face, not a round wall), whose middle section is narrowest...
+NARROW_SHARE = 0.75  # ...when that is narrower than this share of the PCA axis's...
+NARROW_SLICE_M = 0.01  # ...each section taken within this of the plane through the middle of the extent (the slice width)
 HAND_BIN_M = 0.002  # a moved grasping plane (hand_position): the object's section measured in slabs this thick along the axis...
 HAND_MIN_MOVE_M = 0.01  # ...and the plane moves only this far or further...
 HAND_NEAR_BEST = 0.9  # ...to the middle of the nearest run of positions whose weakest finger meets this share of the best such section...
@@ -327,6 +341,137 @@ def _face_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     return unit(np.cos(theta) * e1 + np.sin(theta) * e2)
 
 
+def _middle_widths(points: np.ndarray, up: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(A,) width of the (N, 3) points' middle section across each of (A, 3) unit directions
+    level with a table of normal ``up``: of the points within ``NARROW_SLICE_M`` of the plane
+    normal to the direction through the middle of their extent along it, the extent along the
+    level direction at right angles (0 for fewer than 2 such points)."""
+    along = directions @ points.T  # (A, N)
+    middle = 0.5 * (along.min(axis=1) + along.max(axis=1))
+    inside = np.abs(along - middle[:, None]) <= NARROW_SLICE_M
+    across = np.cross(up, directions) @ points.T
+    top = np.where(inside, across, -np.inf).max(axis=1)
+    bottom = np.where(inside, across, np.inf).min(axis=1)
+    return np.where(inside.sum(axis=1) >= 2, top - bottom, 0.0)
+
+
+def _hemisphere(n: int) -> np.ndarray:
+    """(n, 3) unit directions spread evenly over the half-space z > 0 (a Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    z = i / n
+    phi = np.pi * (1.0 + np.sqrt(5.0)) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.c_[r * np.cos(phi), r * np.sin(phi), z]
+
+
+_TAPER_CANDIDATES = _hemisphere(TAPER_DIRECTIONS)
+
+
+def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    """The axis (3,) of a tapered body of revolution lying on its side (a cone, a cup, a pear),
+    from its (M, 3) normals, or None when they do not show one.
+
+    A cone's side normals all make the same angle with its axis: ``n . a = sin(half-angle)``.
+    So do a cylinder's (0), but there any two normals' cross product already gives the axis
+    (:func:`_round_body_axis`); a taper turns those cross products off it, and the face vote
+    and the footprint's PCA took a lying cone's axis 4 to 20 degrees off. Of the side normals
+    (more than ``FACE_LEVEL_DEG`` from the table normal; closer than ``TAPER_DISTINCT`` counted
+    once, so that a base seen flat is one normal), each of ``TAPER_DIRECTIONS`` candidate
+    directions finds its densest band of ``n . a`` values ``TAPER_TOLERANCE_DEG`` wide either
+    side; the best direction is refined as the least-spread direction of its band's normals
+    (the smallest eigenvector of their covariance). It is the axis when the band holds
+    ``TAPER_MIN_SHARE`` of the normals, its half-angle lies in ``TAPER_HALF_ANGLE_DEG``, the
+    normals go round the axis over ``TAPER_MIN_ARC_DEG`` without a gap over
+    ``TAPER_MAX_GAP_DEG`` (a box's faces sit on a cone round its diagonal, at three turns), and
+    the axis rises from the table by its half-angle within ``TAPER_RISE_DEG``, as a body resting
+    on its tapered side does.
+    """
+    side = normals[np.abs(normals @ up) <= np.cos(np.radians(FACE_LEVEL_DEG))]
+    if side.shape[0] < FACE_MIN_NORMALS:
+        return None
+    _, first = np.unique(np.round(side / TAPER_DISTINCT).astype(np.int64), axis=0, return_index=True)
+    side = side[np.sort(first)]
+    if side.shape[0] < FACE_MIN_NORMALS:
+        return None
+    tol = np.sin(np.radians(TAPER_TOLERANCE_DEG))
+    bins = int(np.ceil(2.0 / tol)) + 2
+    dots = side @ _TAPER_CANDIDATES.T  # (m, D)
+    cells = np.floor((dots + 1.0) / tol).astype(np.int64) + np.arange(TAPER_DIRECTIONS)[None, :] * bins
+    counts = np.bincount(cells.ravel(), minlength=TAPER_DIRECTIONS * bins).reshape(TAPER_DIRECTIONS, bins)
+    pairs = counts[:, :-1] + counts[:, 1:]  # bands two cells (2 tol) wide
+    best = int(np.argmax(pairs.max(axis=1)))
+    band = (int(np.argmax(pairs[best])) + 1) * tol - 1.0  # the band's middle value of n . a
+    axis = _TAPER_CANDIDATES[best]
+    inside = np.abs(side @ axis - band) <= 1.5 * tol
+    if inside.sum() < 3:
+        return None
+    _, vectors = np.linalg.eigh(np.cov(side[inside].T))
+    axis = vectors[:, 0] if vectors[:, 0] @ axis >= 0 else -vectors[:, 0]
+    along = side @ axis
+    half = float(np.median(along[inside]))
+    inside = np.abs(along - half) <= 1.5 * tol
+    half_deg = np.degrees(np.arcsin(min(1.0, abs(half))))
+    rise_deg = np.degrees(np.arcsin(min(1.0, abs(float(axis @ up)))))
+    if inside.mean() < TAPER_MIN_SHARE or not TAPER_HALF_ANGLE_DEG[0] <= half_deg <= TAPER_HALF_ANGLE_DEG[1]:
+        return None
+    if abs(rise_deg - half_deg) > TAPER_RISE_DEG:
+        return None
+    e1, e2 = _plane_basis(axis)
+    turn = np.sort(np.degrees(np.arctan2(side[inside] @ e2, side[inside] @ e1)) % 360.0)
+    gaps = np.diff(np.r_[turn, turn[0] + 360.0])
+    widest = int(np.argmax(gaps))
+    if 360.0 - gaps[widest] < TAPER_MIN_ARC_DEG or np.delete(gaps, widest).max() > TAPER_MAX_GAP_DEG:
+        return None
+    return axis
+
+
+def _face_directions(normals: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(K, 3) level unit directions of a lying object's flat side faces and the directions at
+    right angles to them, from its (M, 3) normals: the normals within ``FACE_LEVEL_DEG`` of the
+    table plane vote for their direction modulo 180 degrees in 1-degree bins, each bin summing
+    the ``2 FACE_WINDOW_DEG + 1`` around it; a face is a bin holding the most votes within
+    ``FACE_PEAK_APART_DEG`` either side, at least ``FACE_PEAK_SHARE`` of all and at least
+    ``FACE_FLAT_SHARE`` of those within ``FACE_PEAK_APART_DEG`` (a flat face's normals gather, a
+    round wall's spread evenly). (0, 3) when fewer than ``FACE_MIN_NORMALS`` normals are level."""
+    level = normals[np.abs(normals @ up) <= np.sin(np.radians(FACE_LEVEL_DEG))]
+    if level.shape[0] < FACE_MIN_NORMALS:
+        return np.zeros((0, 3))
+    e1, e2 = _plane_basis(up)
+    angle = np.degrees(np.arctan2(level @ e2, level @ e1)) % 180.0
+    half = int(FACE_PEAK_APART_DEG)
+    window = _circular_votes(angle, 180, FACE_WINDOW_DEG)
+    spread = _circular_votes(angle, 180, half)
+    around = np.stack([np.roll(window, k) for k in range(-half, half + 1)])
+    peaks = np.flatnonzero(
+        (window >= around.max(axis=0)) & (window >= FACE_PEAK_SHARE * angle.size) & (window >= FACE_FLAT_SHARE * spread)
+    )
+    theta = np.radians(np.r_[peaks, peaks + 90.0] + 0.5)
+    return np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
+
+
+def _narrow_middle_axis(points: np.ndarray, up: np.ndarray, pca: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The axis (3,) of a lying object whose footprint's PCA is ambiguous: of the (K, 3) side
+    faces' directions and the directions at right angles to them (:func:`_face_directions`),
+    the one whose middle section (:func:`_middle_widths`) is narrowest, when that is narrower
+    than ``NARROW_SHARE`` of the ``pca`` axis's; else ``pca``.
+
+    The hand closes across the grasping plane through the middle of the object's extent along
+    its axis. Along an arm of a three-armed star the plane cuts that arm alone, across its
+    width; along the normal of an arm's side (as likely from the PCA of such a footprint) it
+    runs lengthwise through the arm and the hub and crosses the other arms obliquely, where a
+    squeeze needs a friction of 0.6 or more. Only the faces' directions compete: a cross's
+    narrowest middle section runs diagonally over its hub, from one inside corner to the
+    opposite one. A disc's sections are alike, and the PCA axis stays.
+    """
+    if faces.shape[0] == 0:
+        return pca
+    widths = _middle_widths(points, up, np.vstack([pca, faces]))
+    k = int(np.argmin(widths[1:]))
+    if widths[1 + k] < NARROW_SHARE * widths[0]:
+        return faces[k]
+    return pca
+
+
 def _resting_axis(
     points: np.ndarray,
     up: np.ndarray,
@@ -364,17 +509,25 @@ def _resting_axis(
     low tray does not stand it up): mixed pixels along a small object's foot trail
     behind it along the lines of sight, and made a 10 cm figurine 11 cm long.
 
+    Before the face vote, a lying object whose footprint is no rectangle takes the axis of a
+    tapered body of revolution when its normals show one (:func:`_taper_axis`: a cone, a cup, a
+    pear on its side). After it, when neither it nor a round body decided and the PCA spreads
+    about as much across as along (``PCA_AMBIGUOUS_RATIO``), the axis is the side faces'
+    direction whose middle section is narrowest (:func:`_narrow_middle_axis`: a three-armed star).
+
     ``face_normals``, if given, is called when ``normals`` do not vote, for sharper ones to vote
     with (estimated over a smaller ball: :func:`face_radius`).
     """
     axes_fp, fill = _footprint_axes(points, up)
+    ambiguous = False  # the PCA axis of a footprint about as wide as long
     if fill >= BOX_FOOTPRINT_FILL or (axes_fp and cloud is not None and _straight_round(cloud, axes_fp[1])):
         horizontal = axes_fp[1]
         held = axes_fp  # a round body's axis along either side of the rectangle does not replace it
     else:
         flat = points - np.outer(points @ up, up)
-        _, _, axes = orthonormal_axes(flat)
+        _, spread, axes = orthonormal_axes(flat)
         horizontal = unit(axes[0] - (axes[0] @ up) * up)
+        ambiguous = bool(spread[1] >= PCA_AMBIGUOUS_RATIO * spread[0])
         held = [horizontal]
     h = points @ up
     height = float(np.ptp(h))
@@ -401,6 +554,11 @@ def _resting_axis(
             length = float(np.ptp(body_points @ horizontal))
     if height >= length:
         return up.copy(), True
+    if fill < BOX_FOOTPRINT_FILL and normals is not None:  # a lying cone's footprint is no rectangle; a cylinder's and a box's are
+        taper = _taper_axis(normals, up)
+        if taper is not None:
+            level = unit(taper - (taper @ up) * up)
+            return (level if level @ horizontal >= 0 else -level), False
     face = None if normals is None else _face_axis(normals, up)
     if face is None and normals is not None and face_normals is not None:  # too few level normals: sharper ones
         face = _face_axis(face_normals(), up)
@@ -409,6 +567,15 @@ def _resting_axis(
         if all(abs(float(d @ a)) < np.cos(np.radians(FACE_NEW_DEG)) for d in sides for a in held):
             near = max(sides, key=lambda d: abs(float(d @ horizontal)))
             horizontal = near if near @ horizontal > 0 else -near
+    elif ambiguous:  # no face votes and the PCA axis runs anywhere: a three-armed star, unless a round body lies
+        if body is not None and circle is None and cloud is not None:
+            sample = _thinned(cloud) if sample is None else sample
+            circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
+        if body is None or circle is None:
+            faces = _face_directions(normals, up) if normals is not None else np.zeros((0, 3))
+            if faces.shape[0] == 0 and normals is not None and face_normals is not None:  # too few level normals: sharper ones
+                faces = _face_directions(face_normals(), up)
+            horizontal = _narrow_middle_axis(points, up, horizontal, faces)
     return horizontal, False
 
 
@@ -446,8 +613,12 @@ def object_features(
         up = unit(np.asarray(up, dtype=np.float64))
         small = face_radius(leaf, params)
 
+        sharp: list[np.ndarray] = []
+
         def face_normals() -> np.ndarray:
-            return _normals(points, _normal_support(cloud, small, cache), small, centroid)[0]
+            if not sharp:
+                sharp.append(_normals(points, _normal_support(cloud, small, cache), small, centroid)[0])
+            return sharp[0]
 
         major, upright = _resting_axis(points, up, cloud, normals, face_normals if small < radius else None)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself

@@ -1005,3 +1005,128 @@ def test_straddle_frames_move_the_fingers_side_only_where_they_meet_the_object_n
     feats = object_features(scene.points[lying.indices], table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0], tip_size_mm=25)
     wide = [f for f in grasp_frames(feats) if f.width > 0.15]
     assert wide and all(straddle_frames(feats, f, windows, 0.15, 0.025) == [] for f in wide)
+
+
+def test_a_lying_three_armed_star_takes_an_arm_as_its_axis():
+    """Rendered: three 90 x 32 x 30 mm arms at 120 degrees (benchmarks.shapes' star3) lying
+    flat. Its footprint's PCA spreads as much one way as any other and its faces vote for no
+    direction modulo 90 degrees, so the axis ran anywhere: along an arm's side normal the
+    grasping plane ran lengthwise through that arm and the hub, and a parallel gripper closed
+    across another arm 30 degrees off its faces (friction 0.6 needed). The axis is the direction
+    whose middle section is narrowest: along an arm, the plane across it."""
+    from test_cluster import _box, _view
+
+    from benchmarks.shapes import EXTRA_SHAPES
+    from geograspevo import detect
+
+    v, t = EXTRA_SHAPES["star3"]()
+    for yaw in (0.0, 17.0, 41.0):
+        c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        lying = v @ rot.T
+        lying -= [0.0, 0.0, lying[:, 2].min()]
+        for elevation, azimuth in ((45, 30), (70, 200)):
+            points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (lying, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
+            objects = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+            assert len(objects) == 1, (yaw, elevation, azimuth)
+            axis = _table_to_view(elevation, azimuth).T @ np.asarray(objects[0].major_axis)
+            assert abs(axis[2]) < 0.05  # it lies
+            off = (np.degrees(np.arctan2(axis[1], axis[0])) - yaw) % 60.0
+            assert min(off, 60.0 - off) < 5.0, (yaw, elevation, azimuth, off)
+
+
+def test_middle_widths_and_the_narrow_middle_axis(rng):
+    """Known by construction: a 120 x 30 mm slab's middle section is 30 mm across its length and
+    120 mm across its width; a disc's are alike, and the PCA axis given stays. The faces of a
+    square prism and of a hexagonal one vote for their directions."""
+    from geograspevo.features import _face_directions, _middle_widths, _narrow_middle_axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    slab = np.c_[rng.uniform(-0.06, 0.06, 4000), rng.uniform(-0.015, 0.015, 4000), rng.uniform(0.0, 0.02, 4000)]
+    widths = _middle_widths(slab, up, np.stack([x, y]))
+    assert abs(widths[0] - 0.03) < 0.002 and abs(widths[1] - 0.12) < 0.004
+    assert abs(_narrow_middle_axis(slab, up, y, np.stack([x, y])) @ x) > 0.999  # a wrong axis gives way to the narrow one
+    assert np.allclose(_narrow_middle_axis(slab, up, y, np.zeros((0, 3))), y)  # no faces: the PCA's stays
+    angle = rng.uniform(0.0, 2.0 * np.pi, 4000)
+    radius = 0.05 * np.sqrt(rng.uniform(0.0, 1.0, 4000))
+    disc = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.uniform(0.0, 0.02, 4000)]
+    given = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    turns = np.radians(np.arange(0.0, 180.0, 15.0))
+    assert np.allclose(_narrow_middle_axis(disc, up, given, np.c_[np.cos(turns), np.sin(turns), np.zeros(turns.size)]), given)
+    for sides, start in ((4, 20.0), (6, 7.0)):
+        face = np.radians(start + np.arange(sides) * 360.0 / sides)
+        normals = np.repeat(np.c_[np.cos(face), np.sin(face), np.zeros(sides)], 100, axis=0)
+        normals = normals + rng.normal(0.0, 0.02, normals.shape)
+        normals = np.vstack([normals / np.linalg.norm(normals, axis=1, keepdims=True), np.tile(up, (200, 1))])
+        found = np.degrees(np.arctan2(*_face_directions(normals, up)[:, 1::-1].T)) % 180.0
+        want = np.r_[start + np.arange(sides) * 360.0 / sides, start + 90.0 + np.arange(sides) * 360.0 / sides] % 180.0
+        assert all(np.min(np.abs((found - w + 90.0) % 180.0 - 90.0)) < 1.5 for w in want), (sides, found)
+    assert _face_directions(np.tile(up, (200, 1)), up).shape == (0, 3)  # a top face alone: no side
+
+
+def test_a_lying_cone_takes_its_own_axis():
+    """Rendered: benchmarks.shapes' truncated cone (45 to 8 mm radius over 130 mm, a 15.9-degree
+    half-angle) lying on its side. Its side normals all make that angle with its axis, and the
+    taper vote finds it within 3 degrees (0.1 to 1.4 measured), seen from either side and from
+    above; the face vote and the footprint's PCA took it 4 to 20 degrees off in five of these
+    six views, and a parallel gripper's squeeze then crossed the taper obliquely."""
+    from test_cluster import _box, _view
+
+    from benchmarks.shapes import EXTRA_SHAPES
+    from geograspevo import detect
+
+    v, t = EXTRA_SHAPES["cone"]()
+    half = np.arctan2(0.045 - 0.008, 0.13)
+    theta = np.pi / 2.0 + half  # the mesh's z (base to top) runs level and down by the half-angle
+    tilt = np.array([[np.cos(theta), 0.0, np.sin(theta)], [0.0, 1.0, 0.0], [-np.sin(theta), 0.0, np.cos(theta)]])
+    # (yaw, elevation, azimuth), none looking along the axis (seen end-on, 0 to 20 degrees off
+    # it, the cone shows its base and the axis still comes out across it: docs/evaluation.md)
+    for yaw, elevation, azimuth in ((0, 35, 100), (0, 65, 10), (0, 55, 320), (50, 35, 100), (50, 65, 10), (50, 40, 180)):
+        c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ tilt
+        lying = v @ rot.T
+        lying -= [lying[:, 0].mean(), lying[:, 1].mean(), lying[:, 2].min()]
+        truth_axis = rot @ [0.0, 0.0, 1.0]
+        assert abs(truth_axis[2] + np.sin(half)) < 1e-9
+        points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), (lying, t)], np.random.default_rng(0), azimuth_deg=azimuth, elevation_deg=elevation, distance=0.6)
+        objects = [o for o in detect(points, "robotiq-2f-85", seed=0).objects if np.mean(truth[o.indices] == 1) > 0.9]
+        assert len(objects) == 1, (yaw, elevation, azimuth)
+        axis = _table_to_view(elevation, azimuth).T @ np.asarray(objects[0].major_axis)
+        level = truth_axis[:2] / np.linalg.norm(truth_axis[:2])
+        off = np.degrees(np.arccos(min(1.0, abs(axis[:2] @ level) / np.linalg.norm(axis[:2]))))
+        assert off < 3.0, (yaw, elevation, azimuth, off)
+
+
+def test_taper_axis_refuses_cylinders_boxes_and_flat_bases(rng):
+    """Known by construction: the side normals of a cone lying on its side (half-angle 20
+    degrees, seen over half its turn) give its axis; a 38-degree taper's (a bowl on its rim), a
+    cylinder's (half-angle 0), a box's three faces (on a cone about its diagonal, at three
+    turns) and a flat base alone give none."""
+    from geograspevo.features import _taper_axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    half = np.radians(20.0)
+    axis = np.array([np.cos(half), 0.0, np.sin(half)])  # resting on its side: rising by its half-angle
+    e1 = np.cross(axis, up)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    turn = rng.uniform(-np.pi / 2.0, np.pi / 2.0, 600)  # the half facing a camera
+    around = np.cos(turn)[:, None] * e1 + np.sin(turn)[:, None] * e2
+    cone = np.cos(half) * around - np.sin(half) * axis + rng.normal(0.0, 0.005, (600, 3))
+    cone /= np.linalg.norm(cone, axis=1, keepdims=True)
+    found = _taper_axis(cone, up)
+    assert found is not None and np.degrees(np.arccos(min(1.0, abs(found @ axis)))) < 1.0
+    wide = np.radians(38.0)  # a bowl resting on its rim: beyond the range a body lies on its side
+    bowl_axis = np.array([np.cos(wide), 0.0, np.sin(wide)])
+    b1 = np.cross(bowl_axis, up)
+    b1 /= np.linalg.norm(b1)
+    b2 = np.cross(bowl_axis, b1)
+    bowl = np.cos(wide) * (np.cos(turn)[:, None] * b1 + np.sin(turn)[:, None] * b2) - np.sin(wide) * bowl_axis
+    assert _taper_axis(bowl, up) is None
+    lying = np.array([1.0, 0.0, 0.0])
+    cylinder = np.c_[np.zeros(600), np.cos(turn), np.sin(turn)]
+    assert _taper_axis(cylinder, up) is None
+    faces = np.repeat(np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]), 200, axis=0) + rng.normal(0.0, 0.02, (600, 3))
+    assert _taper_axis(faces / np.linalg.norm(faces, axis=1, keepdims=True), up) is None
+    assert _taper_axis(np.tile(lying, (600, 1)), up) is None
