@@ -69,6 +69,7 @@ TAPER_MIN_ARC_DEG = 80.0  # ...spread round the axis over at least this arc...
 TAPER_MAX_GAP_DEG = 10.0  # ...with no gap wider than this (a box's three faces lie on a cone about its diagonal)...
 TAPER_RISE_DEG = 10.0  # ...and the axis rising within this of the half-angle: resting on its side
 TAPER_DISTINCT = 0.05  # side normals closer than this (on a grid of unit vectors) count once: a flat base is one
+TAPER_VOTERS = 150  # at most this many of them (every k-th) vote for the direction; all of them refine it and decide
 PCA_AMBIGUOUS_RATIO = 0.5  # a footprint whose PCA spreads this much across as along has no PCA axis to trust...
 FACE_PEAK_APART_DEG = 15  # ...and its axis is the direction of a side face, or at right angles to one (the most level normals within this either side...
 FACE_PEAK_SHARE = 0.1  # ...and at least this share of them...
@@ -365,6 +366,7 @@ def _hemisphere(n: int) -> np.ndarray:
 
 
 _TAPER_CANDIDATES = _hemisphere(TAPER_DIRECTIONS)
+_TAPER_CANDIDATES_T = np.ascontiguousarray(_TAPER_CANDIDATES.T)
 
 
 def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
@@ -378,8 +380,9 @@ def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     (more than ``FACE_LEVEL_DEG`` from the table normal; closer than ``TAPER_DISTINCT`` counted
     once, so that a base seen flat is one normal), each of ``TAPER_DIRECTIONS`` candidate
     directions finds its densest band of ``n . a`` values ``TAPER_TOLERANCE_DEG`` wide either
-    side; the best direction is refined as the least-spread direction of its band's normals
-    (the smallest eigenvector of their covariance). It is the axis when the band holds
+    side (at most ``TAPER_VOTERS`` normals vote); the best direction is refined as the
+    least-spread direction of its band's normals (the smallest eigenvector of their
+    covariance). It is the axis when the band holds
     ``TAPER_MIN_SHARE`` of the normals, its half-angle lies in ``TAPER_HALF_ANGLE_DEG``, the
     normals go round the axis over ``TAPER_MIN_ARC_DEG`` without a gap over
     ``TAPER_MAX_GAP_DEG`` (a box's faces sit on a cone round its diagonal, at three turns), and
@@ -395,8 +398,10 @@ def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
         return None
     tol = np.sin(np.radians(TAPER_TOLERANCE_DEG))
     bins = int(np.ceil(2.0 / tol)) + 2
-    dots = side @ _TAPER_CANDIDATES.T  # (m, D)
-    cells = np.floor((dots + 1.0) / tol).astype(np.int64) + np.arange(TAPER_DIRECTIONS)[None, :] * bins
+    voters = side[:: -(-side.shape[0] // TAPER_VOTERS)]
+    c = _TAPER_CANDIDATES_T  # (m, D) dot products in [-1, 1], elementwise (a small BLAS call costs more here)
+    dots = voters[:, :1] * c[0] + voters[:, 1:2] * c[1] + voters[:, 2:] * c[2]
+    cells = ((dots + 1.0) * (1.0 / tol)).astype(np.int64) + np.arange(TAPER_DIRECTIONS)[None, :] * bins  # truncation: floor
     counts = np.bincount(cells.ravel(), minlength=TAPER_DIRECTIONS * bins).reshape(TAPER_DIRECTIONS, bins)
     pairs = counts[:, :-1] + counts[:, 1:]  # bands two cells (2 tol) wide
     best = int(np.argmax(pairs.max(axis=1)))
