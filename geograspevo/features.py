@@ -67,7 +67,7 @@ TAPER_MIN_SHARE = 0.35  # ...holding at least this share of the distinct side no
 TAPER_HALF_ANGLE_DEG = (8.0, 30.0)  # ...at a half-angle in this range (a cylinder's is 0: the round-body vote's; a bowl on its rim 36 to 40)...
 TAPER_MIN_ARC_DEG = 80.0  # ...spread round the axis over at least this arc...
 TAPER_MAX_GAP_DEG = 10.0  # ...with no gap wider than this (a box's three faces lie on a cone about its diagonal)...
-TAPER_RISE_DEG = 10.0  # ...and the axis rising within this of the half-angle: resting on its side
+TAPER_RISE_DEG = 10.0  # ...and the axis falling towards the apex within this of the half-angle: resting on its side
 TAPER_DISTINCT = 0.05  # side normals closer than this (on a grid of unit vectors) count once: a flat base is one
 TAPER_VOTERS = 150  # at most this many of them (every k-th) vote for the direction; all of them refine it and decide
 PCA_AMBIGUOUS_RATIO = 0.5  # a footprint whose PCA spreads this much across as along has no PCA axis to trust...
@@ -75,7 +75,7 @@ FACE_PEAK_APART_DEG = 15  # ...and its axis is the direction of a side face, or 
 FACE_PEAK_SHARE = 0.1  # ...and at least this share of them...
 FACE_FLAT_SHARE = 0.5  # ...and of those within FACE_PEAK_APART_DEG: a flat face, not a round wall), whose middle section is narrowest...
 NARROW_SHARE = 0.75  # ...when that is narrower than this share of the PCA axis's...
-NARROW_SLICE_M = 0.01  # ...each section taken within this of the plane through the middle of the extent (the slice width)
+NARROW_SLICE_M = 0.01  # ...each section the points within this of the plane through the middle of the extent (as the grasping slice)
 HAND_BIN_M = 0.002  # a moved grasping plane (hand_position): the object's section measured in slabs this thick along the axis...
 HAND_MIN_MOVE_M = 0.01  # ...and the plane moves only this far or further...
 HAND_NEAR_BEST = 0.9  # ...to the middle of the nearest run of positions whose weakest finger meets this share of the best such section...
@@ -346,14 +346,15 @@ def _middle_widths(points: np.ndarray, up: np.ndarray, directions: np.ndarray) -
     """(A,) width of the (N, 3) points' middle section across each of (A, 3) unit directions
     level with a table of normal ``up``: of the points within ``NARROW_SLICE_M`` of the plane
     normal to the direction through the middle of their extent along it, the extent along the
-    level direction at right angles (0 for fewer than 2 such points)."""
+    level direction at right angles (infinite for fewer than 2 such points: no section to close
+    across)."""
     along = directions @ points.T  # (A, N)
     middle = 0.5 * (along.min(axis=1) + along.max(axis=1))
     inside = np.abs(along - middle[:, None]) <= NARROW_SLICE_M
     across = np.cross(up, directions) @ points.T
     top = np.where(inside, across, -np.inf).max(axis=1)
     bottom = np.where(inside, across, np.inf).min(axis=1)
-    return np.where(inside.sum(axis=1) >= 2, top - bottom, 0.0)
+    return np.where(inside.sum(axis=1) >= 2, top - bottom, np.inf)
 
 
 def _hemisphere(n: int) -> np.ndarray:
@@ -386,8 +387,8 @@ def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     ``TAPER_MIN_SHARE`` of the normals, its half-angle lies in ``TAPER_HALF_ANGLE_DEG``, the
     normals go round the axis over ``TAPER_MIN_ARC_DEG`` without a gap over
     ``TAPER_MAX_GAP_DEG`` (a box's faces sit on a cone round its diagonal, at three turns), and
-    the axis rises from the table by its half-angle within ``TAPER_RISE_DEG``, as a body resting
-    on its tapered side does.
+    the axis falls towards the apex (the way the normals lean) by its half-angle within
+    ``TAPER_RISE_DEG``, as a body resting on its tapered side does.
     """
     side = normals[np.abs(normals @ up) <= np.cos(np.radians(FACE_LEVEL_DEG))]
     if side.shape[0] < FACE_MIN_NORMALS:
@@ -416,10 +417,11 @@ def _taper_axis(normals: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     half = float(np.median(along[inside]))
     inside = np.abs(along - half) <= 1.5 * tol
     half_deg = np.degrees(np.arcsin(min(1.0, abs(half))))
-    rise_deg = np.degrees(np.arcsin(min(1.0, abs(float(axis @ up)))))
+    # resting on its side, the axis falls towards the apex, where the normals lean: a . up = -(n . a)
+    fall_deg = np.degrees(np.arcsin(np.clip(-float(axis @ up) * np.sign(half), -1.0, 1.0)))
     if inside.mean() < TAPER_MIN_SHARE or not TAPER_HALF_ANGLE_DEG[0] <= half_deg <= TAPER_HALF_ANGLE_DEG[1]:
         return None
-    if abs(rise_deg - half_deg) > TAPER_RISE_DEG:
+    if abs(fall_deg - half_deg) > TAPER_RISE_DEG:
         return None
     e1, e2 = _plane_basis(axis)
     turn = np.sort(np.degrees(np.arctan2(side[inside] @ e2, side[inside] @ e1)) % 360.0)
@@ -437,7 +439,8 @@ def _face_directions(normals: np.ndarray, up: np.ndarray) -> np.ndarray:
     the ``2 FACE_WINDOW_DEG + 1`` around it; a face is a bin holding the most votes within
     ``FACE_PEAK_APART_DEG`` either side, at least ``FACE_PEAK_SHARE`` of all and at least
     ``FACE_FLAT_SHARE`` of those within ``FACE_PEAK_APART_DEG`` (a flat face's normals gather, a
-    round wall's spread evenly). (0, 3) when fewer than ``FACE_MIN_NORMALS`` normals are level."""
+    round wall's spread evenly), the first of a run of equal bins, refined to the mean direction
+    of the normals in its window. (0, 3) when fewer than ``FACE_MIN_NORMALS`` normals are level."""
     level = normals[np.abs(normals @ up) <= np.sin(np.radians(FACE_LEVEL_DEG))]
     if level.shape[0] < FACE_MIN_NORMALS:
         return np.zeros((0, 3))
@@ -446,11 +449,17 @@ def _face_directions(normals: np.ndarray, up: np.ndarray) -> np.ndarray:
     half = int(FACE_PEAK_APART_DEG)
     window = _circular_votes(angle, 180, FACE_WINDOW_DEG)
     spread = _circular_votes(angle, 180, half)
-    around = np.stack([np.roll(window, k) for k in range(-half, half + 1)])
+    before = np.stack([np.roll(window, k) for k in range(1, half + 1)])  # the bins below each, circularly
+    after = np.stack([np.roll(window, -k) for k in range(1, half + 1)])
     peaks = np.flatnonzero(
-        (window >= around.max(axis=0)) & (window >= FACE_PEAK_SHARE * angle.size) & (window >= FACE_FLAT_SHARE * spread)
+        (window > before.max(axis=0)) & (window >= after.max(axis=0))  # of a run of equal bins, its first
+        & (window >= FACE_PEAK_SHARE * angle.size) & (window >= FACE_FLAT_SHARE * spread)
     )
-    theta = np.radians(np.r_[peaks, peaks + 90.0] + 0.5)
+    # each peak refined to the mean direction (modulo 180 degrees: of twice the angle) of its window's normals
+    near = np.abs((angle[None, :] - peaks[:, None] - 0.5 + 90.0) % 180.0 - 90.0) <= FACE_WINDOW_DEG + 0.5
+    turn = np.radians(2.0 * angle)
+    mean = np.degrees(np.arctan2(near @ np.sin(turn), near @ np.cos(turn))) / 2.0
+    theta = np.radians(np.r_[mean, mean + 90.0])
     return np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
 
 

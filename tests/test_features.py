@@ -1062,7 +1062,13 @@ def test_middle_widths_and_the_narrow_middle_axis(rng):
         found = np.degrees(np.arctan2(*_face_directions(normals, up)[:, 1::-1].T)) % 180.0
         want = np.r_[start + np.arange(sides) * 360.0 / sides, start + 90.0 + np.arange(sides) * 360.0 / sides] % 180.0
         assert all(np.min(np.abs((found - w + 90.0) % 180.0 - 90.0)) < 1.5 for w in want), (sides, found)
+        assert all(np.min(np.abs((want - f + 90.0) % 180.0 - 90.0)) < 1.5 for f in found), (sides, found)  # none spurious
+    sharp = np.tile([np.cos(np.radians(20.3)), np.sin(np.radians(20.3)), 0.0], (100, 1))  # one bin: no run of ties
+    found = np.degrees(np.arctan2(*_face_directions(sharp, up)[:, 1::-1].T)) % 180.0
+    assert np.allclose(np.sort(found), [20.3, 110.3], atol=0.01), found
     assert _face_directions(np.tile(up, (200, 1)), up).shape == (0, 3)  # a top face alone: no side
+    arc = np.radians(np.linspace(10.0, 70.0, 600))  # a round wall seen over 60 degrees: no flat face
+    assert _face_directions(np.c_[np.cos(arc), np.sin(arc), np.zeros(600)], up).shape == (0, 3)
 
 
 def test_a_lying_cone_takes_its_own_axis():
@@ -1100,9 +1106,10 @@ def test_a_lying_cone_takes_its_own_axis():
 
 def test_taper_axis_refuses_cylinders_boxes_and_flat_bases(rng):
     """Known by construction: the side normals of a cone lying on its side (half-angle 20
-    degrees, seen over half its turn) give its axis; a 38-degree taper's (a bowl on its rim), a
-    cylinder's (half-angle 0), a box's three faces (on a cone about its diagonal, at three
-    turns) and a flat base alone give none."""
+    degrees, seen over half its turn) give its axis; none come from a 38-degree taper's (a bowl
+    on its rim), from normals leaning towards the end that rises, from a taper whose axis lies
+    level, from three faces at three turns of that cone (a pyramid's, or a box's about its
+    diagonal), from a cylinder's (half-angle 0), a box's side faces, or a flat base alone."""
     from geograspevo.features import _taper_axis
 
     up = np.array([0.0, 0.0, 1.0])
@@ -1124,6 +1131,19 @@ def test_taper_axis_refuses_cylinders_boxes_and_flat_bases(rng):
     b2 = np.cross(bowl_axis, b1)
     bowl = np.cos(wide) * (np.cos(turn)[:, None] * b1 + np.sin(turn)[:, None] * b2) - np.sin(wide) * bowl_axis
     assert _taper_axis(bowl, up) is None
+    leaning_up = np.cos(half) * around + np.sin(half) * axis  # normals leaning to the end that rises: not at rest
+    assert _taper_axis(leaning_up, up) is None
+    level_axis = np.array([1.0, 0.0, 0.0])  # a 20-degree taper whose axis lies level: not on its side
+    l1, l2 = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    level_cone = np.cos(half) * (np.cos(turn)[:, None] * l1 + np.sin(turn)[:, None] * l2) - np.sin(half) * level_axis
+    assert _taper_axis(level_cone, up) is None
+    three = np.repeat(np.radians([-60.0, 0.0, 60.0]), 200) + rng.normal(0.0, 0.03, 600)  # three faces on that cone
+    faceted = np.cos(half) * (np.cos(three)[:, None] * e1 + np.sin(three)[:, None] * e2) - np.sin(half) * axis
+    faceted /= np.linalg.norm(faceted, axis=1, keepdims=True)
+    assert _taper_axis(faceted, up) is None
+    from geograspevo import features as features_module
+
+    assert features_module.TAPER_MAX_GAP_DEG < 40.0  # the faces lie 60 degrees apart, each a few degrees wide
     lying = np.array([1.0, 0.0, 0.0])
     cylinder = np.c_[np.zeros(600), np.cos(turn), np.sin(turn)]
     assert _taper_axis(cylinder, up) is None
