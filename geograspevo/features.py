@@ -549,18 +549,22 @@ def _resting_axis(
     enough = above.sum() >= max(FOOT_SKIRT_MIN_POINTS, FOOT_SKIRT_MIN_SHARE * h.size)  # not a knob on a tray
     body_points = points[above] if enough else points
     body = None if normals is None or cloud is None else _round_body_axis(normals, up)
-    sample, circle = None, None
+    fitted: list = []  # the thinned cloud and the body's circle, fitted once when first asked for
+
+    def body_circle() -> tuple[np.ndarray, tuple | None]:
+        if not fitted:
+            sample = _thinned(cloud)
+            fitted.extend([sample, _body_circle(sample, body, STRAIGHT_ROUND_REFITS)])
+        return fitted[0], fitted[1]
+
     if body is not None and all(abs(float(body @ a)) < np.cos(np.radians(ROUND_BODY_NEW_DEG)) for a in held):
-        sample = _thinned(cloud)
-        circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
+        sample, circle = body_circle()
         # as high as its round section: a handle on top does not stand a lying mug up
         if circle is not None and min(height, 2.0 * circle[1]) < float(np.ptp(body_points @ body)):
             return body, False  # a lying round body whose handle or seen end turned the footprint off it
     length = float(np.ptp(body_points @ horizontal))
     if height >= length and body is not None:  # a lying mug with its handle up is as high as its body, not its handle
-        if sample is None:
-            sample = _thinned(cloud)
-            circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
+        sample, circle = body_circle()
         handle = None if circle is None else _handle(sample, body, circle)
         if handle is not None and float(handle[0] @ up) > np.cos(np.radians(HANDLE_UP_DEG)):
             height, horizontal = float(np.ptp(sample[~handle[1]] @ up)), body
@@ -573,23 +577,23 @@ def _resting_axis(
         if taper is not None:
             level = unit(taper - (taper @ up) * up)
             return (level if level @ horizontal >= 0 else -level), False
-    face = None if normals is None else _face_axis(normals, up)
-    if face is None and normals is not None and face_normals is not None:  # too few level normals: sharper ones
-        face = _face_axis(face_normals(), up)
+    def voted(vote: Callable, none):  # the normals' vote, or the sharper normals' when theirs gives none (too few level)
+        if normals is None:
+            return none
+        found = vote(normals, up)
+        if (found is None or len(found) == 0) and face_normals is not None:
+            found = vote(face_normals(), up)
+        return found
+
+    face = voted(_face_axis, None)
     if face is not None:  # a lying L-shape or cross: its PCA axis, or its hull's rectangle, runs diagonally between its arms
         sides = (face, np.cross(up, face))
         if all(abs(float(d @ a)) < np.cos(np.radians(FACE_NEW_DEG)) for d in sides for a in held):
             near = max(sides, key=lambda d: abs(float(d @ horizontal)))
             horizontal = near if near @ horizontal > 0 else -near
-    elif ambiguous:  # no face votes and the PCA axis runs anywhere: a three-armed star, unless a round body lies
-        if body is not None and circle is None and cloud is not None:
-            sample = _thinned(cloud) if sample is None else sample
-            circle = _body_circle(sample, body, STRAIGHT_ROUND_REFITS)
-        if body is None or circle is None:
-            faces = _face_directions(normals, up) if normals is not None else np.zeros((0, 3))
-            if faces.shape[0] == 0 and normals is not None and face_normals is not None:  # too few level normals: sharper ones
-                faces = _face_directions(face_normals(), up)
-            horizontal = _narrow_middle_axis(points, up, horizontal, faces)
+    elif ambiguous and (body is None or body_circle()[1] is None):
+        # no face votes, the PCA axis runs anywhere and no round body lies: a three-armed star
+        horizontal = _narrow_middle_axis(points, up, horizontal, voted(_face_directions, np.zeros((0, 3))))
     return horizontal, False
 
 
