@@ -302,6 +302,16 @@ EXTRA_SHAPES = {
     "hex_tin": lambda: revolve([(0.0, 0.0), (0.035, 0.0), (0.035, 0.12), (0.0, 0.12)], segments=6),
     "cone": lambda: revolve([(0.0, 0.0), (0.045, 0.0), (0.008, 0.13), (0.0, 0.13)]),
     "flashlight": lambda: revolve([(0.0, 0.0), (0.016, 0.0), (0.016, 0.15), (0.024, 0.16), (0.024, 0.2), (0.0, 0.2)]),
+    # a sixth set (seed 12), written in session 22: everyday objects of a kitchen and a bathroom,
+    # chosen to be ordinary rather than hard, measured once before any change was made on it
+    "soda_can": lambda: revolve([(0.0, 0.0), (0.026, 0.0), (0.033, 0.012), (0.033, 0.11), (0.027, 0.122), (0.0, 0.122)]),
+    "egg": lambda: _ellipsoid(0.022, 0.029),
+    "soap_bar": lambda: _loft([(0.0, 0.0, 0.0), (0.045, 0.03, 0.0), (0.045, 0.03, 0.03), (0.0, 0.0, 0.03)]),
+    "cereal_box": lambda: box(0.16, 0.06, 0.23),
+    "pill_bottle": lambda: revolve([(0.0, 0.0), (0.02, 0.0), (0.02, 0.06), (0.021, 0.062), (0.021, 0.075), (0.0, 0.075)]),
+    "squeeze_bottle": lambda: _loft(
+        [(0.0, 0.0, 0.0), (0.035, 0.022, 0.0), (0.035, 0.022, 0.15), (0.02, 0.015, 0.175), (0.012, 0.012, 0.19), (0.0, 0.0, 0.19)], exponent=2.0
+    ),
 }
 
 

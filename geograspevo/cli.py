@@ -180,7 +180,8 @@ def _summary(result) -> str:
 @click.option("--box", help="Band-pass box xmin,xmax,ymin,ymax,zmin,zmax in metres (default -0.5,0.5,-0.5,0.5,0,1.5).")
 @click.option("--viz", type=click.Path(path_type=Path), help="Write a PNG picture of the result.")
 @click.option("--viz-stages", type=click.Path(path_type=Path), help="Write the paper's stage figures into this folder.")
-@click.option("--sort-by", type=click.Choice(["score", "epsilon"]), default="score", show_default=True, help="Order grasps by the ranking score or by the analytic epsilon quality.")
+@click.option("--sort-by", type=click.Choice(["score", "closure", "epsilon"]), default="score", show_default=True,
+              help="Order grasps by the ranking score; by planned force closure first, then score; or by the analytic epsilon quality.")
 @click.option("--pose-convention", type=click.Choice(["z-approach", "x-approach"]), default="z-approach", show_default=True, help="Hand frame: z along the approach (MoveIt) or x (GPD).")
 @click.option("--keep-colliding", is_flag=True, help="Keep grasps whose fingertips hit the table or a neighbour, marked collision_free: false.")
 @click.option("--contact-model", type=click.Choice(["soft", "point"]), default="soft", show_default=True, help="Contact model of the quality metrics.")
@@ -417,7 +418,7 @@ def show(result_json, input_path, color, intrinsics, output, interactive):
 
 
 @main.command()
-@click.option("--meshes", "meshes", type=click.Path(path_type=Path), help="Folder of object meshes (OBJ/PLY/STL, metres) for synthetic scenes.")
+@click.option("--meshes", "meshes", type=click.Path(path_type=Path), help="Folder of object meshes (OBJ/PLY/STL, metres), or of one subfolder per object (YCB's layout), for synthetic scenes.")
 @click.option("--osd", type=click.Path(path_type=Path), help="Folder of OSD-labelled PCD clouds for segmentation accuracy.")
 @click.option("-g", "--gripper", "grippers", multiple=True, default=["paper-3f"], show_default=True, help="Gripper(s) to evaluate (repeat the option).")
 @click.option("-n", "--scenes", type=click.IntRange(1, 100000), default=50, show_default=True, help="Synthetic scenes per gripper.")

@@ -251,6 +251,9 @@ class RankingWeights:
         return {name: float(getattr(self, name)) for name in TERM_NAMES}
 
 
+SORT_ORDERS = ("score", "closure", "epsilon")  # DetectParams.sort_by: how the grasps of an object are ordered
+
+
 @dataclass(frozen=True)
 class DetectParams:
     """All stage parameters of one :func:`geograspevo.detect` run."""
@@ -262,7 +265,7 @@ class DetectParams:
     object: ObjectParams = field(default_factory=ObjectParams)
     weights: RankingWeights | None = None  # None: the gripper's weights, else the defaults
     top_k: int = 5
-    sort_by: str = "score"  # or "epsilon" (the analytic quality, ties by score)
+    sort_by: str = "score"  # or "closure" (planned force closure first, then score) or "epsilon" (the analytic quality, ties by score)
     pose_convention: str = "z-approach"  # or "x-approach"
     keep_colliding: bool = False  # keep grasps whose fingertips hit the table or a neighbour, marked
     contact_model: str = "soft"  # "soft" finger or "point" contact, for the quality metrics
@@ -275,8 +278,8 @@ class DetectParams:
                 raise ConfigError(f"{name}: expected {cls.__name__}, got {type(getattr(self, name)).__name__}")
         if self.weights is not None and not isinstance(self.weights, RankingWeights):
             raise ConfigError(f"weights: expected RankingWeights or None, got {type(self.weights).__name__}")
-        if self.sort_by not in ("score", "epsilon"):
-            raise ConfigError(f"sort_by must be 'score' or 'epsilon', got {self.sort_by!r}")
+        if self.sort_by not in SORT_ORDERS:
+            raise ConfigError(f"sort_by must be one of {', '.join(repr(o) for o in SORT_ORDERS)}, got {self.sort_by!r}")
         if self.pose_convention not in ("z-approach", "x-approach"):
             raise ConfigError(f"pose_convention must be 'z-approach' or 'x-approach', got {self.pose_convention!r}")
         if self.contact_model not in ("soft", "point"):

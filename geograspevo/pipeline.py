@@ -48,6 +48,7 @@ OBSERVED_GAP_M = 0.005  # the output contract: an "observed" contact is within t
 MIN_WIDTH_M = 0.01  # thinner than this across the closing axis: within a few sensor-noise sigmas, not graspable from one view
 SLOPE_WIDTH_RADII = 4.0  # the slope check runs on frames at least this many normal radii wide (docs/algorithm.md, "Slopes")
 SLOPE_REASON = "every grasp's side contacts face up or down by more than"
+QUALITY_POOL = 4  # with --sort-by closure or epsilon, this many times top_k distinct grasps are evaluated and ordered
 SLOPE_MARGIN_DEG = 5.0  # side contacts facing up by more than the friction angle plus this cannot hold an object against lifting
 
 
@@ -435,8 +436,8 @@ def grasp_object(
     found, used_frame, sides, scores, used_feats = [], None, [], [], features
     fallback = None  # (tuples, frame, sides, scores, features, rejected) of the first frame whose every tuple sweeps another object
     swept = not params.keep_colliding  # the tuples in ``found`` are known to sweep no other object
-    # Quality decides the order with --sort-by epsilon: evaluate a wider pool then.
-    pool = params.top_k * (4 if params.sort_by == "epsilon" else 1)
+    # Quality decides the order with --sort-by closure or epsilon: evaluate a wider pool then.
+    pool = params.top_k * (QUALITY_POOL if params.sort_by != "score" else 1)
     # The thumb near the grasping plane first (both sides); then the paper's whole neighbourhood
     # of radius Gr, when the band has no tuple, or fewer distinct grasps than asked for
     # (alternatives ranked after the band's). ``rejected`` counts the last pass.
@@ -636,6 +637,8 @@ def grasp_object(
         fallback, features, swept = None, used_feats, False
         debug = ObjectDebug(features=used_feats, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
         common["debug"] = debug
+    if params.sort_by == "closure":  # planned force closure first, each group by score
+        candidates.sort(key=lambda c: (not c[10].force_closure, c[0], c[1], c[2]))
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
         candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))
     grasps = []

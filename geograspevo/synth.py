@@ -292,12 +292,17 @@ class MeshObject:
 def load_meshes(folder: str | Path) -> list[MeshObject]:
     """Load every ``.obj``, ``.ply`` and ``.stl`` mesh of a folder, sorted by file name.
 
-    Stable poses are computed here, once per mesh.
+    A folder with no mesh file of its own is taken as one subfolder per object, as YCB is
+    distributed (``002_master_chef_can/google_16k/textured.obj``): each subfolder holding a mesh
+    file at any depth is one object, named after the subfolder, and of its mesh files (often one
+    shape in several formats and resolutions) the shallowest is loaded, the first by path among
+    those (``google_16k`` before ``poisson`` and ``tsdf``). Stable poses are computed here, once
+    per mesh.
 
     Parameters
     ----------
     folder : str or Path
-        Any folder of triangle meshes in metres (not searched recursively).
+        Any folder of triangle meshes in metres, or of one subfolder per object.
 
     Returns
     -------
@@ -313,12 +318,27 @@ def load_meshes(folder: str | Path) -> list[MeshObject]:
     if not folder.is_dir():
         raise InputError("not a folder", source=str(folder))
     files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
-    if not files:
-        raise InputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder", source=str(folder))
-    meshes = [load_mesh(path) for path in files]
-    stems = [m.name for m in meshes]
-    # Two files of one name (cup.obj and cup.ply) would merge in every per-object table.
-    return [replace(m, name=path.name) if stems.count(m.name) > 1 else m for m, path in zip(meshes, files)]
+    if files:
+        meshes = [load_mesh(path) for path in files]
+        stems = [m.name for m in meshes]
+        # Two files of one name (cup.obj and cup.ply) would merge in every per-object table.
+        return [replace(m, name=path.name) if stems.count(m.name) > 1 else m for m, path in zip(meshes, files)]
+    objects = [(sub.name, _object_mesh(sub)) for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))]
+    objects = [(name, path) for name, path in objects if path is not None]
+    if not objects:
+        raise InputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder or in its subfolders", source=str(folder))
+    for name, path in objects:
+        log.debug("mesh folder %s: object %s from %s", folder, name, path)
+    return [replace(load_mesh(path), name=name) for name, path in objects]
+
+
+def _object_mesh(folder: Path) -> Path | None:
+    """The mesh file of a one-object subfolder: of those at any depth, the shallowest, the first
+    by path among them; None when it holds none."""
+    found = [p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
+    if not found:
+        return None
+    return min(found, key=lambda p: (len(p.relative_to(folder).parts), p.relative_to(folder).as_posix()))
 
 
 def load_mesh(path: str | Path) -> MeshObject:

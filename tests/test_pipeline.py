@@ -921,3 +921,22 @@ def test_mixed_pixels_no_longer_join_an_object_to_a_taller_one_behind_it():
     # An object with a grasp is left as it is: the same boxes for paper-3f, whose hand spans both.
     spans = detect(scene, "paper-3f", seed=0)
     assert len(spans.objects) == 1 and spans.objects[0].status == "ok"
+
+
+def test_sort_by_closure_puts_grasps_in_planned_force_closure_first_from_a_wider_pool():
+    """``sort_by="closure"`` orders an object's grasps by planned force closure, then score, over
+    a pool four times ``top_k`` wide: on the mug sample robotiq-2f-85's fifth grasp by score is not
+    in force closure, and the closure order replaces it by one of the wider pool that is."""
+    scene = load_scene(SAMPLES / "table_mug")
+    by_score = detect(scene, "robotiq-2f-85", seed=0, params=DetectParams(top_k=5))
+    by_closure = detect(scene, "robotiq-2f-85", seed=0, params=DetectParams(top_k=5, sort_by="closure"))
+    closed = [[g.quality.force_closure for g in o.grasps] for o in by_score.objects]
+    assert any(False in c for c in closed), closed  # the case this test needs
+    for o_score, o_closure in zip(by_score.objects, by_closure.objects):
+        fc = [g.quality.force_closure for g in o_closure.grasps]
+        assert fc == sorted(fc, reverse=True)  # every grasp in force closure before any other
+        for group in (True, False):
+            scores = [g.score for g in o_closure.grasps if g.quality.force_closure == group]
+            assert scores == sorted(scores, reverse=True)
+        assert sum(fc) > sum(g.quality.force_closure for g in o_score.grasps)
+    assert by_closure.to_dict()["params"]["sort_by"] == "closure"

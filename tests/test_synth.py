@@ -176,10 +176,38 @@ def test_load_meshes_reads_obj_ply_stl_sorted(tmp_path):
         assert len(mesh.stable_poses) == 6
 
 
+def test_load_meshes_reads_a_folder_of_object_folders_as_ycb_ships_them(tmp_path):
+    """A folder without mesh files of its own: one object per subfolder, named after it, its
+    shallowest mesh file first by path (YCB's google_16k before poisson), at any depth."""
+    o3d = _o3d()
+
+    def write(path, x):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        box = o3d.geometry.TriangleMesh.create_box(x, 0.05, 0.02)
+        box.compute_triangle_normals()
+        assert o3d.io.write_triangle_mesh(str(path), box)
+
+    write(tmp_path / "002_can" / "google_16k" / "textured.obj", 0.1)
+    write(tmp_path / "002_can" / "poisson" / "textured.obj", 0.3)  # not taken: after google_16k
+    write(tmp_path / "011_banana" / "tsdf" / "deep" / "textured.ply", 0.4)  # not taken: deeper
+    write(tmp_path / "011_banana" / "tsdf" / "nontextured.stl", 0.12)
+    (tmp_path / "empty_object").mkdir()
+    (tmp_path / "notes.txt").write_text("not a mesh")
+    meshes = load_meshes(tmp_path)
+    assert [m.name for m in meshes] == ["002_can", "011_banana"]
+    np.testing.assert_allclose([m.extent_m[0] for m in meshes], [0.1, 0.12], atol=1e-6)
+    assert meshes[0].source.endswith("google_16k/textured.obj")
+    (tmp_path / "a.ply").write_bytes((tmp_path / "011_banana" / "tsdf" / "deep" / "textured.ply").read_bytes())
+    assert [m.name for m in load_meshes(tmp_path)] == ["a"]  # mesh files of its own: the subfolders are not searched
+
+
 def test_load_meshes_errors(tmp_path):
     with pytest.raises(InputError, match="not a folder"):
         load_meshes(tmp_path / "missing")
     with pytest.raises(InputError, match="no mesh files"):
+        load_meshes(tmp_path)
+    (tmp_path / "sub" / "deeper").mkdir(parents=True)
+    with pytest.raises(InputError, match="in the folder or in its subfolders"):
         load_meshes(tmp_path)
     o3d = _o3d()
     box = o3d.geometry.TriangleMesh.create_box(100.0, 50.0, 20.0)  # millimetres
