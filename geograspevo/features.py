@@ -1406,9 +1406,16 @@ def grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()
     return list(iter_grasp_frames(features, params))
 
 
-def _closings(features: ObjectFeatures):
+def _closings(features: ObjectFeatures, cut: bool = False, params: ObjectParams = ObjectParams()):
     """The ``(axis, closing)`` pairs of :func:`grasp_frames`, preferred first, one at a time:
-    the last (the footprint's narrowest width) is computed only when the others are used up."""
+    the last (the footprint's narrowest width) is computed only when the others are used up.
+
+    ``cut`` (the object is cut by the image border): a standing object whose seen footprint is
+    no rectangle but whose side normals vote for a face direction (:func:`_face_axis`; those over
+    :func:`face_radius` when the voxels' do not) is a box the border clips, and is closed across
+    its faces first, the narrower seen first: the
+    clipped footprint says nothing of its sides, and only the first closing of a cut object is
+    tried (:func:`pipeline.grasp_object`)."""
     a, up = features.major_axis, features.up
     if not features.upright:
         primary = np.cross(up, a)
@@ -1425,8 +1432,13 @@ def _closings(features: ObjectFeatures):
         closings = [(a, primary), (primary, a)]
     else:
         footprint, fill = _footprint_axes(features.cloud, up)
+        face = _cut_box_face(features, params) if cut and fill < BOX_FOOTPRINT_FILL else None
         if fill >= BOX_FOOTPRINT_FILL:  # a box: its sides, narrowest first, then across the line of sight unless that is one
             ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
+        elif face is not None:  # a box the image border clips: across its faces, the narrower seen first
+            faces = sorted((face, unit(np.cross(up, face))), key=lambda c: float(np.ptp(features.cloud @ c)))
+            near = np.cos(np.radians(NARROWEST_NEW_DEG))
+            ordered = faces + [c for c in [primary] + footprint if all(abs(c @ f) < near for f in faces)]
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
             handle = _object_handle(features, a)
@@ -1443,6 +1455,18 @@ def _closings(features: ObjectFeatures):
     narrowest = _footprint_narrowest(features.cloud, up)
     if narrowest is not None and all(abs(float(c @ narrowest)) < np.cos(np.radians(NARROWEST_NEW_DEG)) for _, c in closings):
         yield (unit(np.cross(up, narrowest)) if not features.upright else a, narrowest)
+
+
+def _cut_box_face(features: ObjectFeatures, params: ObjectParams) -> np.ndarray | None:
+    """The face direction (:func:`_face_axis`) of a standing object's side normals, or of sharper
+    ones (over :func:`face_radius`) when the voxels' give none: a 30 mm face is two voxel
+    normals' balls across for a 25 mm tip, and most of them mix it with an edge."""
+    face = _face_axis(features.normals, features.up)
+    small = face_radius(features.leaf, params)
+    if face is None and small < normal_radius(features.leaf, params):
+        sharp = _normals(features.points, _normal_support(features.cloud, small, features.cache), small, features.centroid)[0]
+        face = _face_axis(sharp, features.up)
+    return face
 
 
 def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):
@@ -1602,10 +1626,11 @@ def shifted_frame(features: ObjectFeatures, frame: GraspFrame, middle: float, pa
     return _frame(features, frame.axis, frame.closing, frame.name, params, middle=middle)
 
 
-def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams()):
+def iter_grasp_frames(features: ObjectFeatures, params: ObjectParams = ObjectParams(), cut: bool = False):
     """:func:`grasp_frames` one at a time: a frame's outline (and completion) is computed only
-    when it is asked for, so a search that succeeds with the first frame never builds the rest."""
-    return _built_frames(features, _closings(features), params)
+    when it is asked for, so a search that succeeds with the first frame never builds the rest.
+    ``cut``: the object is cut by the image border (:func:`_closings`)."""
+    return _built_frames(features, _closings(features, cut, params), params)
 
 
 def _round_circle(xy: np.ndarray) -> tuple[np.ndarray, float] | None:

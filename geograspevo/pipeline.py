@@ -426,7 +426,15 @@ def grasp_object(
     timer = timer or _Timer()
     with timer("features"):
         features = object_features(cloud, up, gripper.tip_size_mm, params.object)
-        frames = iter_grasp_frames(features, params.object)  # built as the search asks for them
+    # An object cut by the image border has an unknown extent: its secondary frames close along
+    # it, towards where the image cuts it, so only the primary frame is tried, and any frame
+    # across a round section (a can's: its width is the fitted circle's, wherever it is cut).
+    # Only its fingertip strokes must start inside the image: one wholly in view does not go on
+    # outside it, and keeps the grasps it would have in a wider image.
+    cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
+    view = intrinsics if cut else None
+    with timer("features"):
+        frames = iter_grasp_frames(features, params.object, cut)  # built as the search asks for them
     extent = float(np.linalg.norm(cloud.max(axis=0) - cloud.min(axis=0)))
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
@@ -459,13 +467,6 @@ def grasp_object(
                 f"the table; a {gripper.tip_size_mm:g} mm tip's centre must be {need * 1000:.1f} mm up, above the widest "
                 f"line of a round section lower than {2 * need * 1000:.1f} mm, where the squeeze presses it into the table"
             )
-    # An object cut by the image border has an unknown extent: its secondary frames close along
-    # it, towards where the image cuts it, so only the primary frame is tried, and any frame
-    # across a round section (a can's: its width is the fitted circle's, wherever it is cut).
-    # Only its fingertip strokes must start inside the image: one wholly in view does not go on
-    # outside it, and keeps the grasps it would have in a wider image.
-    cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
-    view = intrinsics if cut else None
     skipped_cut = False
     # A frame without a grasp is tried again: on its observed points alone (``bare``: without
     # the completion), then with its grasping plane where the whole hand finds the object

@@ -1150,3 +1150,31 @@ def test_taper_axis_refuses_cylinders_boxes_and_flat_bases(rng):
     faces = np.repeat(np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]), 200, axis=0) + rng.normal(0.0, 0.02, (600, 3))
     assert _taper_axis(faces / np.linalg.norm(faces, axis=1, keepdims=True), up) is None
     assert _taper_axis(np.tile(lying, (600, 1)), up) is None
+
+
+def test_a_standing_box_cut_by_the_image_border_is_closed_across_its_faces():
+    """A standing 30 x 60 x 90 mm box turned 30 degrees, rendered, and clipped by a vertical plane
+    across one corner (as the image border clips it): its seen footprint is a pentagon, no
+    rectangle, so an uncut object's first closing runs across the line of sight. Cut
+    (``_closings(..., cut=True)``), its side normals' face vote closes it first across its 30 mm
+    side."""
+    from conftest import rendered_view, table_camera
+    from benchmarks.shapes import box
+    from geograspevo.features import _closings, _footprint_axes
+
+    v, t = box(0.03, 0.06, 0.09)
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    scene = rendered_view((v @ turn.T, t), 40.0, azimuth_deg=10.0, distance=0.6)
+    eye, table2cam = table_camera(40.0, 10.0, 0.6)
+    table = scene.points @ table2cam + eye  # back to the table frame
+    keep = (table[:, 2] > 0.005) & (np.linalg.norm(table[:, :2], axis=1) < 0.1)
+    keep &= table[:, :2] @ np.array([np.cos(np.radians(75.0)), np.sin(np.radians(75.0))]) < 0.012  # the border's cut
+    cloud = scene.points[keep]
+    up = table2cam @ np.array([0.0, 0.0, 1.0])
+    feats = object_features(cloud, up, 25.0)
+    assert feats.upright and _footprint_axes(feats.cloud, up)[1] < 0.9  # no rectangle: the clipped footprint
+    thin = table2cam @ (turn @ np.array([1.0, 0.0, 0.0]))  # the box's 30 mm side, in the camera frame
+    off = lambda closing: np.degrees(np.arccos(min(1.0, abs(float(closing @ thin)))))  # noqa: E731
+    assert off(next(_closings(feats, cut=True))[1]) < 3.0
+    assert off(next(_closings(feats))[1]) > 10.0  # uncut, the line of sight decides

@@ -565,8 +565,8 @@ def test_a_completed_frame_without_a_grasp_is_tried_on_its_observed_points(monke
 
     points, truth, _ = _view([_box(-0.5, 0.5, -0.5, 0.5, -0.02, 0.0), _box(-0.03, 0.03, -0.08, 0.08, 0.0, 0.07)], np.random.default_rng(0), azimuth_deg=30, elevation_deg=60, distance=0.7)
 
-    def misplaced(features, params):
-        frame = next(iter(iter_grasp_frames(features, params)))
+    def misplaced(features, params, cut=False):
+        frame = next(iter(iter_grasp_frames(features, params, cut)))
         initial = frame.initial.copy()
         initial[1] = initial[1] + 0.06 * frame.closing  # the "completed" far point, beyond the far face
         sides = np.zeros_like(frame.outline_side)  # every outline point on side A
