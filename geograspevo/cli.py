@@ -180,7 +180,7 @@ def _summary(result) -> str:
 @click.option("--box", help="Band-pass box xmin,xmax,ymin,ymax,zmin,zmax in metres (default -0.5,0.5,-0.5,0.5,0,1.5).")
 @click.option("--viz", type=click.Path(path_type=Path), help="Write a PNG picture of the result.")
 @click.option("--viz-stages", type=click.Path(path_type=Path), help="Write the paper's stage figures into this folder.")
-@click.option("--sort-by", type=click.Choice(["score", "closure", "epsilon"]), default="score", show_default=True,
+@click.option("--sort-by", type=click.Choice(["score", "closure", "epsilon"]), default="score", show_default=True,  # params.SORT_ORDERS (not imported: --help stays fast)
               help="Order grasps by the ranking score; by planned force closure first, then score; or by the analytic epsilon quality.")
 @click.option("--pose-convention", type=click.Choice(["z-approach", "x-approach"]), default="z-approach", show_default=True, help="Hand frame: z along the approach (MoveIt) or x (GPD).")
 @click.option("--keep-colliding", is_flag=True, help="Keep grasps whose fingertips hit the table or a neighbour, marked collision_free: false.")

@@ -56,6 +56,7 @@ ROUND_BODY_RIVAL = 0.7  # ...and more than 1 / this times the votes of any direc
 ROUND_BODY_APART_DEG = 30
 ROUND_BODY_OFF_UP_DEG = 20.0  # only normals at least this far from the table normal vote (not a top face's)
 ROUND_BODY_NEW_DEG = 10.0  # it replaces the footprint's or PCA axis when it lies further than this from it
+SAME_CLOSING_COS = 0.9998  # cos(1 deg): two closings this close are one
 FACE_LEVEL_DEG = 20.0  # a lying object's side faces: normals within this of the table plane (_face_axis)...
 FACE_WINDOW_DEG = 4  # ...vote for their direction modulo 90 degrees; a face direction is the window this either side with the most...
 FACE_MIN_SHARE = 0.5  # ...holding at least this share of them...
@@ -1411,34 +1412,24 @@ def _closings(features: ObjectFeatures, cut: bool = False, params: ObjectParams 
     the last (the footprint's narrowest width) is computed only when the others are used up.
 
     ``cut`` (the object is cut by the image border): a standing object whose seen footprint is
-    no rectangle but whose side normals vote for a face direction (:func:`_face_axis`; those over
-    :func:`face_radius` when the voxels' do not) is a box the border clips, and is closed across
-    its faces first, the narrower seen first: the
-    clipped footprint says nothing of its sides, and only the first closing of a cut object is
-    tried (:func:`pipeline.grasp_object`)."""
+    no rectangle but whose side normals vote for a face direction is a box the border clips
+    (:func:`cut_box_faces`). It is closed across the line of sight first, as any standing
+    object that is no box, and then across its faces, the narrower seen first: the clipped
+    footprint says nothing of its sides, and a cut object is closed across its first closing,
+    these faces or a round section only (:func:`pipeline.grasp_object`)."""
     a, up = features.major_axis, features.up
-    if not features.upright:
-        primary = np.cross(up, a)
-    else:
-        sight = unit(features.centroid) if np.linalg.norm(features.centroid) > 1e-6 else -up
-        sight_h = sight - (sight @ a) * a
-        if np.linalg.norm(sight_h) > 0.1:
-            primary = np.cross(a, sight_h)
-        else:  # looking straight along the axis: close across the slice's wider direction
-            _, _, axes = orthonormal_axes(features.points - np.outer((features.points - features.centroid) @ a, a))
-            primary = axes[1]
-    primary = unit(primary)
+    primary = across_sight(features)
     if not features.upright:  # lying: across, then end to end with the fingers spread across the object
         closings = [(a, primary), (primary, a)]
     else:
         footprint, fill = _footprint_axes(features.cloud, up)
-        face = _cut_box_face(features, params) if cut and fill < BOX_FOOTPRINT_FILL else None
+        faces = cut_box_faces(features, params) if cut and fill < BOX_FOOTPRINT_FILL else []
         if fill >= BOX_FOOTPRINT_FILL:  # a box: its sides, narrowest first, then across the line of sight unless that is one
             ordered = footprint + ([primary] if all(abs(c @ primary) <= 0.999 for c in footprint) else [])
-        elif face is not None:  # a box the image border clips: across its faces, the narrower seen first
-            faces = sorted((face, unit(np.cross(up, face))), key=lambda c: float(np.ptp(features.cloud @ c)))
+        elif faces:  # a box the image border clips: across the line of sight, then across its faces, the narrower seen first
             near = np.cos(np.radians(NARROWEST_NEW_DEG))
-            ordered = faces + [c for c in [primary] + footprint if all(abs(c @ f) < near for f in faces)]
+            faces = [f for f in faces if abs(float(f @ primary)) < SAME_CLOSING_COS]
+            ordered = [primary] + faces + [c for c in footprint if all(abs(c @ f) < near for f in faces + [primary])]
         else:
             ordered = [primary] + [c for c in footprint if abs(c @ primary) <= 0.999]
             handle = _object_handle(features, a)
@@ -1457,16 +1448,50 @@ def _closings(features: ObjectFeatures, cut: bool = False, params: ObjectParams 
         yield (unit(np.cross(up, narrowest)) if not features.upright else a, narrowest)
 
 
-def _cut_box_face(features: ObjectFeatures, params: ObjectParams) -> np.ndarray | None:
-    """The face direction (:func:`_face_axis`) of a standing object's side normals, or of sharper
-    ones (over :func:`face_radius`) when the voxels' give none: a 30 mm face is two voxel
-    normals' balls across for a 25 mm tip, and most of them mix it with an edge."""
-    face = _face_axis(features.normals, features.up)
-    small = face_radius(features.leaf, params)
-    if face is None and small < normal_radius(features.leaf, params):
-        sharp = _normals(features.points, _normal_support(features.cloud, small, features.cache), small, features.centroid)[0]
-        face = _face_axis(sharp, features.up)
-    return face
+def across_sight(features: ObjectFeatures) -> np.ndarray:
+    """A lying object's closing across its axis along the table (``up x axis``); a standing
+    one's across the line of sight (``axis x sight``, its horizontal part), or, seen straight
+    along its axis, across its slice's wider direction."""
+    a, up = features.major_axis, features.up
+    if not features.upright:
+        return unit(np.cross(up, a))
+    sight = unit(features.centroid) if np.linalg.norm(features.centroid) > 1e-6 else -up
+    sight_h = sight - (sight @ a) * a
+    if np.linalg.norm(sight_h) > 0.1:
+        return unit(np.cross(a, sight_h))
+    _, _, axes = orthonormal_axes(features.points - np.outer((features.points - features.centroid) @ a, a))
+    return unit(axes[1])
+
+
+def cut_box_faces(features: ObjectFeatures, params: ObjectParams = ObjectParams()) -> list[np.ndarray]:
+    """The closings across a standing box's faces, the narrower seen first, for an object the
+    image border cuts (:func:`_closings`; :func:`pipeline.grasp_object` tries both): the face
+    direction its side normals vote for (:func:`_face_axis`), or sharper ones (over
+    :func:`face_radius`) when the voxels' give none (a 30 mm face is two voxel normals' balls
+    across for a 25 mm tip, and most of them mix it with an edge), and the direction at right
+    angles to it, each replaced by the clipped footprint rectangle's side within
+    ``NARROWEST_NEW_DEG`` of it, if any. None (``[]``) for a round body (its footprint on a circle, :func:`_body_circle`),
+    whose short seen arc can vote too. Whether its footprint is a rectangle is the caller's
+    test. Kept in ``features.cache``."""
+    if "cut_box_faces" not in features.cache:
+        up = features.up
+        face = _face_axis(features.normals, up)
+        small = face_radius(features.leaf, params)
+        if face is None and small < normal_radius(features.leaf, params):
+            sharp = _normals(features.points, _normal_support(features.cloud, small, features.cache), small, features.centroid)[0]
+            face = _face_axis(sharp, up)
+        faces = []
+        if face is not None and _body_circle(_thinned(features.cloud), up) is None:
+            faces = [face, unit(np.cross(up, face))]
+            # A side of the clipped footprint's rectangle within NARROWEST_NEW_DEG of a face stands
+            # for it: fitted to the same points, it is as good a line, and near the border a
+            # fraction of a degree decides whether a stroke starts inside the image.
+            sides = _footprint_axes(features.cloud, up)[0]
+            near = np.cos(np.radians(NARROWEST_NEW_DEG))
+            faces = [max(sides, key=lambda c: abs(float(c @ f))) if any(abs(float(c @ f)) >= near for c in sides) else f for f in faces]
+            faces = sorted(faces, key=lambda c: float(np.ptp(features.cloud @ c)))
+        features.cache["cut_box_faces"] = faces
+    return features.cache["cut_box_faces"]
 
 
 def _built_frames(features: ObjectFeatures, closings, params: ObjectParams):

@@ -20,7 +20,7 @@ from .collision import (
     strokes_clear_of_others, table_clear, tip_centres,
 )
 from .errors import ConfigError, GeometryError
-from .features import camera_outside, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frame, with_outline
+from .features import SAME_CLOSING_COS, camera_outside, cut_box_faces, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frame, with_outline
 from .filtering import band_pass, veil_points
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
@@ -435,6 +435,13 @@ def grasp_object(
     view = intrinsics if cut else None
     with timer("features"):
         frames = iter_grasp_frames(features, params.object, cut)  # built as the search asks for them
+        box_faces = cut_box_faces(features, params.object) if cut and features.upright else []
+
+    def across_cut_box(frame) -> bool:
+        """A frame across a face of a standing box the border cuts (``features._closings`` lists
+        both after the line of sight: the border may shorten either side as seen)."""
+        return any(abs(float(frame.closing @ f)) > SAME_CLOSING_COS for f in box_faces)
+
     extent = float(np.linalg.norm(cloud.max(axis=0) - cloud.min(axis=0)))
     tol = params.object.aperture_tolerance_factor * features.leaf
     up_vec = features.up
@@ -506,7 +513,7 @@ def grasp_object(
                 frame, bare, moved, wide = next(frames, None), False, False, False
         if frame is None:
             break
-        if cut and frame.name != "primary":
+        if cut and frame.name != "primary" and not across_cut_box(frame):
             with timer("features"):
                 round_section = section_diameter(features, frame) is not None
             if not round_section:
@@ -639,7 +646,7 @@ def grasp_object(
         debug = ObjectDebug(features=used_feats, frame=used_frame, sides=tuple(sides), scores=tuple(scores))
         common["debug"] = debug
     if params.sort_by == "closure":  # planned force closure first, each group by score
-        candidates.sort(key=lambda c: (not c[10].force_closure, c[0], c[1], c[2]))
+        candidates.sort(key=lambda c: not c[10].force_closure)  # stable: each group stays in score order
     if params.sort_by == "epsilon":  # epsilon as written (6 decimals): its last bits are Qhull's round-off
         candidates.sort(key=lambda c: (-round(float(c[10].epsilon), 6), c[0], c[1], c[2]))
     grasps = []

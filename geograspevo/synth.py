@@ -293,11 +293,12 @@ def load_meshes(folder: str | Path) -> list[MeshObject]:
     """Load every ``.obj``, ``.ply`` and ``.stl`` mesh of a folder, sorted by file name.
 
     A folder with no mesh file of its own is taken as one subfolder per object, as YCB is
-    distributed (``002_master_chef_can/google_16k/textured.obj``): each subfolder holding a mesh
-    file at any depth is one object, named after the subfolder, and of its mesh files (often one
-    shape in several formats and resolutions) the shallowest is loaded, the first by path among
-    those (``google_16k`` before ``poisson`` and ``tsdf``). Stable poses are computed here, once
-    per mesh.
+    distributed (``002_master_chef_can/google_16k/...``): each subfolder holding a mesh file at
+    any depth is one object, named after the subfolder. Of its mesh files (YCB ships one shape
+    in several formats and resolutions, and point clouds) the first that holds triangles is
+    loaded, in this order: YCB's ``google_16k``, ``google_64k``, ``google_512k``, ``poisson``,
+    ``tsdf``, then any other, the shallowest first, then by path. Hidden files and folders and
+    ``__MACOSX`` are left out. Stable poses are computed here, once per mesh.
 
     Parameters
     ----------
@@ -323,22 +324,53 @@ def load_meshes(folder: str | Path) -> list[MeshObject]:
         stems = [m.name for m in meshes]
         # Two files of one name (cup.obj and cup.ply) would merge in every per-object table.
         return [replace(m, name=path.name) if stems.count(m.name) > 1 else m for m, path in zip(meshes, files)]
-    objects = [(sub.name, _object_mesh(sub)) for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))]
-    objects = [(name, path) for name, path in objects if path is not None]
+    subfolders = sorted(p for p in folder.iterdir() if p.is_dir() and not _skipped(p.name))
+    objects = [(sub.name, _object_meshes(sub)) for sub in subfolders]
+    objects = [(name, found) for name, found in objects if found]
     if not objects:
         raise InputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in the folder or in its subfolders", source=str(folder))
-    for name, path in objects:
-        log.debug("mesh folder %s: object %s from %s", folder, name, path)
-    return [replace(load_mesh(path), name=name) for name, path in objects]
+    return [_first_mesh(name, found) for name, found in objects]
 
 
-def _object_mesh(folder: Path) -> Path | None:
-    """The mesh file of a one-object subfolder: of those at any depth, the shallowest, the first
-    by path among them; None when it holds none."""
-    found = [p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
-    if not found:
-        return None
-    return min(found, key=lambda p: (len(p.relative_to(folder).parts), p.relative_to(folder).as_posix()))
+# A YCB object folder's versions of its shape, best first; any other folder comes after them.
+_MESH_FOLDERS = ("google_16k", "google_64k", "google_512k", "poisson", "tsdf")
+
+
+def _skipped(name: str) -> bool:
+    """A hidden file or folder, or what unzipping on a Mac leaves: no object's mesh."""
+    return name.startswith(".") or name == "__MACOSX"
+
+
+def _object_meshes(folder: Path) -> list[Path]:
+    """The mesh files of a one-object subfolder, at any depth (hidden ones left out), best first:
+    YCB's versions in :data:`_MESH_FOLDERS` order, then the shallowest, then by path."""
+    def rank(path: Path) -> tuple:
+        parts = path.relative_to(folder).parts
+        known = [_MESH_FOLDERS.index(part) for part in parts[:-1] if part in _MESH_FOLDERS]
+        return (min(known) if known else len(_MESH_FOLDERS), len(parts), path.relative_to(folder).as_posix())
+
+    found = [
+        p for p in folder.rglob("*")
+        if p.is_file() and p.suffix.lower() in MESH_SUFFIXES and not any(_skipped(part) for part in p.relative_to(folder).parts)
+    ]
+    return sorted(found, key=rank)
+
+
+def _first_mesh(name: str, paths: list[Path]) -> MeshObject:
+    """The first of an object's mesh files (best first) that holds triangles, named ``name``: a
+    YCB object folder also holds point clouds (``clouds/merged_cloud.ply``). Raises the first
+    file's error when none does."""
+    first_error = None
+    for path in paths:
+        try:
+            mesh = load_mesh(path)
+        except InputError as error:
+            first_error = first_error or error
+            log.debug("object %s: %s skipped (%s)", name, path, error)
+            continue
+        log.debug("object %s: mesh %s", name, path)
+        return replace(mesh, name=name)
+    raise first_error
 
 
 def load_mesh(path: str | Path) -> MeshObject:

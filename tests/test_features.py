@@ -1152,29 +1152,35 @@ def test_taper_axis_refuses_cylinders_boxes_and_flat_bases(rng):
     assert _taper_axis(np.tile(lying, (600, 1)), up) is None
 
 
-def test_a_standing_box_cut_by_the_image_border_is_closed_across_its_faces():
+def test_cut_box_faces_are_a_clipped_standing_box_s_faces_and_none_of_a_clipped_can_s():
     """A standing 30 x 60 x 90 mm box turned 30 degrees, rendered, and clipped by a vertical plane
     across one corner (as the image border clips it): its seen footprint is a pentagon, no
-    rectangle, so an uncut object's first closing runs across the line of sight. Cut
-    (``_closings(..., cut=True)``), its side normals' face vote closes it first across its 30 mm
-    side."""
+    rectangle. ``cut_box_faces`` gives its two faces' closings, the 30 mm side first (the voxel
+    normals alone do not vote: the sharper ones do). A standing can clipped to a short arc, whose
+    normals vote too, gives none: its footprint lies on a circle."""
     from conftest import rendered_view, table_camera
-    from benchmarks.shapes import box
-    from geograspevo.features import _closings, _footprint_axes
+    from benchmarks.shapes import box, cylinder
+    from geograspevo.features import _face_axis, _footprint_axes, cut_box_faces
 
-    v, t = box(0.03, 0.06, 0.09)
     c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    scene = rendered_view((v @ turn.T, t), 40.0, azimuth_deg=10.0, distance=0.6)
     eye, table2cam = table_camera(40.0, 10.0, 0.6)
-    table = scene.points @ table2cam + eye  # back to the table frame
-    keep = (table[:, 2] > 0.005) & (np.linalg.norm(table[:, :2], axis=1) < 0.1)
-    keep &= table[:, :2] @ np.array([np.cos(np.radians(75.0)), np.sin(np.radians(75.0))]) < 0.012  # the border's cut
-    cloud = scene.points[keep]
     up = table2cam @ np.array([0.0, 0.0, 1.0])
-    feats = object_features(cloud, up, 25.0)
+
+    def clipped(mesh, offset=0.012):
+        v, t = mesh
+        scene = rendered_view((v @ turn.T, t), 40.0, azimuth_deg=10.0, distance=0.6)
+        table = scene.points @ table2cam + eye  # back to the table frame
+        keep = (table[:, 2] > 0.005) & (np.linalg.norm(table[:, :2], axis=1) < 0.1)
+        keep &= table[:, :2] @ np.array([np.cos(np.radians(75.0)), np.sin(np.radians(75.0))]) < offset  # the border's cut
+        return object_features(scene.points[keep], up, 25.0)
+
+    feats = clipped(box(0.03, 0.06, 0.09))
     assert feats.upright and _footprint_axes(feats.cloud, up)[1] < 0.9  # no rectangle: the clipped footprint
+    assert _face_axis(feats.normals, up) is None  # the voxels' normals do not vote
     thin = table2cam @ (turn @ np.array([1.0, 0.0, 0.0]))  # the box's 30 mm side, in the camera frame
-    off = lambda closing: np.degrees(np.arccos(min(1.0, abs(float(closing @ thin)))))  # noqa: E731
-    assert off(next(_closings(feats, cut=True))[1]) < 3.0
-    assert off(next(_closings(feats))[1]) > 10.0  # uncut, the line of sight decides
+    off = [np.degrees(np.arccos(min(1.0, abs(float(f @ thin))))) for f in cut_box_faces(feats)]
+    assert len(off) == 2 and off[0] < 3.0 and off[1] > 87.0, off
+    can = clipped(cylinder(0.035, 0.1), offset=0.0)
+    assert can.upright and _face_axis(can.normals, up) is not None  # its short arc's normals vote...
+    assert cut_box_faces(can) == []  # ...but its footprint lies on a circle

@@ -181,12 +181,12 @@ def test_object_wholly_in_view_near_the_image_border_keeps_its_grasps(gripper_na
 
 @pytest.mark.parametrize("gripper_name, side, cut", [("paper-3f", "left", 150), ("robotiq-2f-85", "top", 150), ("allegro", "left", 150)])
 def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_or_a_round_section(gripper_name, side, cut):
-    """An object cut by the image border is closed only across its primary frame, or across a
-    round section: its other frames close along it, towards the cut, where its extent is
-    unknown. Without the rule each of these crops gives a cut object a grasp across a section
-    that is not round."""
+    """An object cut by the image border is closed only across its primary frame, across a
+    round section, or across a face of a standing box the border clips (``cut_box_faces``): its
+    other frames close along it, towards the cut, where its extent is unknown. Without the rule
+    each of these crops gives a cut object a grasp across a section that is not round."""
     from geograspevo.collision import outside_view
-    from geograspevo.features import section_diameter
+    from geograspevo.features import cut_box_faces, section_diameter
     from geograspevo.io import scene_from_depth
 
     folder = SAMPLES / "synthetic_tabletop"
@@ -206,7 +206,9 @@ def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_or_a
             continue
         n_cut += 1
         if any(g.hypothesis != "primary" for g in obj.grasps):  # the grasps come from one frame
-            assert section_diameter(obj.debug.features, obj.debug.frame) is not None, (obj.id, [g.hypothesis for g in obj.grasps])
+            feats, frame = obj.debug.features, obj.debug.frame
+            across_box = any(abs(float(frame.closing @ f)) > 0.9998 for f in cut_box_faces(feats)) and feats.upright
+            assert across_box or section_diameter(feats, frame) is not None, (obj.id, [g.hypothesis for g in obj.grasps])
         if not obj.grasps and "exceeds" not in obj.reason and "too " not in obj.reason:
             assert "cut by the image border" in obj.reason, obj.reason
     assert n_cut > 0
@@ -940,3 +942,36 @@ def test_sort_by_closure_puts_grasps_in_planned_force_closure_first_from_a_wider
             assert scores == sorted(scores, reverse=True)
         assert sum(fc) > sum(g.quality.force_closure for g in o_score.grasps)
     assert by_closure.to_dict()["params"]["sort_by"] == "closure"
+
+
+def test_a_standing_box_cut_by_the_image_border_is_grasped_across_its_faces():
+    """A standing 40 x 70 x 100 mm box turned 30 degrees, rendered from 60 degrees up, and its
+    depth image cropped through it (the border cuts a corner off): the detect pipeline finds it
+    cut; every stroke across the line of sight starts outside the image, and without the face
+    closings (``features.cut_box_faces``) the box got no grasp. It is closed across a face."""
+    from conftest import table_camera
+    from benchmarks.shapes import box
+    from geograspevo.collision import outside_view
+    from geograspevo.io import Intrinsics, scene_from_depth
+    from geograspevo.synth import render_depth
+
+    v, t = box(0.04, 0.07, 0.1)
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+    eye, table2cam = table_camera(60.0, 10.0, 0.6)
+    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
+    depth, _, _ = render_depth([((m - eye) @ table2cam.T, tri) for m, tri in ((v @ turn.T, t), table)], intr)
+    depth = np.where(depth > 0, depth + np.random.default_rng(0).normal(scale=0.0005, size=depth.shape) * depth**2, 0.0)
+    cut = 295  # the box spans columns 278 to 362: the border cuts its left corner off
+    scene = scene_from_depth(np.ascontiguousarray(depth[:, cut:]), dataclasses.replace(intr, width=intr.width - cut, cx=intr.cx - cut))
+    result = detect(scene, "paper-3f", seed=0)
+    obj = max(result.objects, key=lambda o: o.n_points)
+    assert outside_view(scene.points[obj.indices], scene.intrinsics).any()  # the case: cut by the border
+    assert obj.grasps, obj.reason
+    contacts = np.array([x.position for x in obj.grasps[0].contacts])
+    up = table2cam @ np.array([0.0, 0.0, 1.0])
+    line = contacts[1:].mean(axis=0) - contacts[0]
+    line = (line - (line @ up) * up) / np.linalg.norm(line - (line @ up) * up)
+    faces = [table2cam @ (turn @ e) for e in np.eye(3)[:2]]
+    assert max(abs(float(line @ f)) for f in faces) > np.cos(np.radians(8.0)), [float(line @ f) for f in faces]

@@ -177,8 +177,10 @@ def test_load_meshes_reads_obj_ply_stl_sorted(tmp_path):
 
 
 def test_load_meshes_reads_a_folder_of_object_folders_as_ycb_ships_them(tmp_path):
-    """A folder without mesh files of its own: one object per subfolder, named after it, its
-    shallowest mesh file first by path (YCB's google_16k before poisson), at any depth."""
+    """A folder without mesh files of its own: one object per subfolder, named after it. Of its
+    files the first holding triangles, YCB's google_16k first (before poisson, and before the
+    point cloud in clouds/ that sorts ahead of it), else the shallowest; hidden files and
+    __MACOSX left out."""
     o3d = _o3d()
 
     def write(path, x):
@@ -188,15 +190,23 @@ def test_load_meshes_reads_a_folder_of_object_folders_as_ycb_ships_them(tmp_path
         assert o3d.io.write_triangle_mesh(str(path), box)
 
     write(tmp_path / "002_can" / "google_16k" / "textured.obj", 0.1)
-    write(tmp_path / "002_can" / "poisson" / "textured.obj", 0.3)  # not taken: after google_16k
-    write(tmp_path / "011_banana" / "tsdf" / "deep" / "textured.ply", 0.4)  # not taken: deeper
+    write(tmp_path / "002_can" / "poisson" / "textured.obj", 0.3)  # after google_16k
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.random.default_rng(0).random((50, 3))))
+    (tmp_path / "002_can" / "clouds").mkdir()
+    assert o3d.io.write_point_cloud(str(tmp_path / "002_can" / "clouds" / "merged_cloud.ply"), cloud)  # no triangles
+    (tmp_path / "002_can" / "google_16k" / "._textured.obj").write_bytes(b"\x00\x05\x16\x07")  # a Mac's AppleDouble file
+    write(tmp_path / "011_banana" / "tsdf" / "deep" / "textured.ply", 0.4)  # deeper than the next
     write(tmp_path / "011_banana" / "tsdf" / "nontextured.stl", 0.12)
+    write(tmp_path / "011_banana" / ".cache" / "a.ply", 0.5)  # hidden
+    write(tmp_path / "__MACOSX" / "002_can" / "x.ply", 0.6)
     (tmp_path / "empty_object").mkdir()
     (tmp_path / "notes.txt").write_text("not a mesh")
     meshes = load_meshes(tmp_path)
     assert [m.name for m in meshes] == ["002_can", "011_banana"]
     np.testing.assert_allclose([m.extent_m[0] for m in meshes], [0.1, 0.12], atol=1e-6)
     assert meshes[0].source.endswith("google_16k/textured.obj")
+    (tmp_path / "002_can" / "google_16k" / "textured.obj").unlink()
+    assert load_meshes(tmp_path)[0].source.endswith("poisson/textured.obj")  # the next that holds triangles
     (tmp_path / "a.ply").write_bytes((tmp_path / "011_banana" / "tsdf" / "deep" / "textured.ply").read_bytes())
     assert [m.name for m in load_meshes(tmp_path)] == ["a"]  # mesh files of its own: the subfolders are not searched
 
