@@ -632,12 +632,8 @@ def object_features(
         up = unit(np.asarray(up, dtype=np.float64))
         small = face_radius(leaf, params)
 
-        sharp: list[np.ndarray] = []
-
         def face_normals() -> np.ndarray:
-            if not sharp:
-                sharp.append(_normals(points, _normal_support(cloud, small, cache), small, centroid)[0])
-            return sharp[0]
+            return _sharp_normals(points, cloud, small, centroid, cache)
 
         major, upright = _resting_axis(points, up, cloud, normals, face_normals if small < radius else None)
     if abs(major @ up) < AXIS_TIE:  # lying: the sign of major @ up is round-off; fix it by the axis itself
@@ -662,6 +658,16 @@ def object_features(
         tree=cKDTree(points),
         cache=cache,
     )
+
+
+def _sharp_normals(points: np.ndarray, cloud: np.ndarray, radius: float, centroid: np.ndarray, cache: dict) -> np.ndarray:
+    """The voxels' normals over the smaller ball of :func:`face_radius` (``radius``), for the face
+    votes when the voxel normals give none; computed once per object and kept in ``cache``
+    (the object's ``ObjectFeatures.cache``)."""
+    key = ("sharp_normals", radius)
+    if key not in cache:
+        cache[key] = _normals(points, _normal_support(cloud, radius, cache), radius, centroid)[0]
+    return cache[key]
 
 
 def _slab_ids(values: np.ndarray, step: float) -> np.ndarray:
@@ -1478,8 +1484,7 @@ def cut_box_faces(features: ObjectFeatures, params: ObjectParams = ObjectParams(
         face = _face_axis(features.normals, up)
         small = face_radius(features.leaf, params)
         if face is None and small < normal_radius(features.leaf, params):
-            sharp = _normals(features.points, _normal_support(features.cloud, small, features.cache), small, features.centroid)[0]
-            face = _face_axis(sharp, up)
+            face = _face_axis(_sharp_normals(features.points, features.cloud, small, features.centroid, features.cache), up)
         faces = []
         if face is not None and _body_circle(_thinned(features.cloud), up) is None:
             faces = [face, unit(np.cross(up, face))]

@@ -427,8 +427,10 @@ def grasp_object(
     with timer("features"):
         features = object_features(cloud, up, gripper.tip_size_mm, params.object)
     # An object cut by the image border has an unknown extent: its secondary frames close along
-    # it, towards where the image cuts it, so only the primary frame is tried, and any frame
-    # across a round section (a can's: its width is the fitted circle's, wherever it is cut).
+    # it, towards where the image cuts it, so only the primary frame is tried, any frame across
+    # a round section (a can's: its width is the fitted circle's, wherever it is cut), and, for
+    # a standing one, any frame across the faces its side normals vote for (cut_box_faces: a
+    # box's sides are its faces whatever the border hides).
     # Only its fingertip strokes must start inside the image: one wholly in view does not go on
     # outside it, and keeps the grasps it would have in a wider image.
     cut = intrinsics is not None and camera_outside(features) and bool(outside_view(cloud, intrinsics).any())
