@@ -7,12 +7,13 @@ import numpy as np
 
 from .params import FilterParams, VeilParams
 
-__all__ = ["band_pass", "veil_points"]
+__all__ = ["band_pass", "mixed_pixel_steps", "veil_points"]
 
 # Image directions (row step, column step) along which a veil is looked for, and the neighbour
 # reaches: a veil one to three pixels wide is crossed at reach 2.
 _DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))
 _REACHES = (1, 2)
+MIXED_STEP_M = 0.03  # a depth step of the sensor test (mixed_pixel_share), m
 
 
 def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.ndarray:
@@ -30,6 +31,40 @@ def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.n
             & (p[:, 2] >= params.z_min)
             & (p[:, 2] <= params.z_max)
         )
+
+
+def mixed_pixel_steps(points: np.ndarray, pixels: np.ndarray, width: int, height: int, params: VeilParams = VeilParams()) -> tuple[int, int]:
+    """How often the depth image's steps have a pixel in between: whether the sensor makes mixed pixels.
+
+    Along the rows and columns, a *step* is two neighbouring valid pixels whose depths differ by
+    more than ``MIXED_STEP_M``; a *bridged* step is three consecutive valid pixels whose outer
+    depths differ by that much and whose middle depth lies between them, more than
+    ``params.min_gap`` from each. Returns ``(bridged, steps)``.
+
+    A time-of-flight or stereo camera returns a depth in between at most edges: on the six UOC
+    frames 1,300 to 24,000 bridged steps, 0.31 to 0.69 of bridged + steps. A rendered depth image
+    has none but where a surface is seen at grazing incidence (at most 85 in 510 rendered scenes
+    of the evaluation sets), and a sensor whose driver drops such pixels almost none (the Kinect
+    clouds of OSD: 2 to 27, below 0.03). The pipeline takes a frame with at least
+    ``VeilParams.sensor_min_bridged`` (500) bridged steps, ``sensor_share`` (10 %) of all, for
+    one whose sensor makes mixed pixels. ``points`` (N, 3) in the camera optical frame (m), ``pixels``
+    (N,) their flat indices ``v * width + u``; invalid pixels (none, or ``z <= 0``) break a run.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    pixels = np.asarray(pixels, dtype=np.int64)
+    width, height = int(width), int(height)
+    seen = points[:, 2] > 0
+    depth = np.full(width * height, np.nan)
+    depth[pixels[seen]] = points[seen, 2]
+    depth = depth.reshape(height, width)
+    bridged = steps = 0
+    with np.errstate(invalid="ignore"):  # NaN (invalid) compares False: no step, no bridge
+        for d in (depth, depth.T):
+            a, p, b = d[:, :-2], d[:, 1:-1], d[:, 2:]
+            between = (np.minimum(np.abs(p - a), np.abs(b - p)) > params.min_gap) & ((p - a) * (b - p) > 0)
+            bridged += int(np.count_nonzero(between & (np.abs(b - a) > MIXED_STEP_M)))
+            steps += int(np.count_nonzero(np.abs(d[:, 1:] - d[:, :-1]) > MIXED_STEP_M))
+    return bridged, steps
 
 
 def veil_points(

@@ -82,16 +82,22 @@ class VeilParams:
     ``min_jump`` apart, the line joining them is within ``max_angle_deg`` of the pixel's line of
     sight (a surface seen that obliquely is no surface: more than 80 degrees of incidence), and
     the pixel is more than ``min_gap`` from each of them (a point of the edge itself stays).
-    For depth images and organised clouds seen from the origin: a cluster that gets no grasp
-    and is larger than the hand opens or too large (``pipeline._maybe_welded``) is clustered
-    again without its mixed pixels, and its pieces replace it when there are two or more.
-    ``enabled=False`` never does.
+    For depth images and organised clouds seen from the origin. A frame from a sensor that
+    makes mixed pixels (``filtering.mixed_pixel_steps``: at least ``sensor_min_bridged`` of its
+    depth steps, and ``sensor_share`` of them, have a pixel in between) is clustered without them, each going back to the object of
+    its nearest point afterwards. In any other frame (a rendered one, a sensor that drops such
+    pixels) a cluster that gets no grasp and is larger than the hand opens or too large
+    (``pipeline._maybe_welded``) is clustered again without its mixed pixels, and its pieces
+    replace it when there are two or more. ``enabled=False`` does neither; ``sensor_share``
+    above 1 keeps to the second.
     """
 
     enabled: bool = True
     max_angle_deg: float = 10.0
     min_jump: float = 0.02  # m
     min_gap: float = 0.01  # m
+    sensor_share: float = 0.1  # a frame whose depth steps are bridged this often...
+    sensor_min_bridged: int = 500  # ...and at least this many times has mixed pixels everywhere
 
     def __post_init__(self) -> None:
         _check_kinds(self, "veil ")
@@ -103,6 +109,10 @@ class VeilParams:
                 raise ConfigError(f"veil {name}: expected a positive number of metres, got {value!r}")
         if not self.min_gap < self.min_jump:
             raise ConfigError(f"veil min_gap {self.min_gap} must be below min_jump {self.min_jump}")
+        if not (_finite_number(self.sensor_share) and self.sensor_share >= 0):
+            raise ConfigError(f"veil sensor_share: expected a non-negative number (a share; above 1: never), got {self.sensor_share!r}")
+        if not (isinstance(self.sensor_min_bridged, numbers.Integral) and self.sensor_min_bridged >= 0):
+            raise ConfigError(f"veil sensor_min_bridged: expected a whole number of at least 0, got {self.sensor_min_bridged!r}")
 
 
 @dataclass(frozen=True)

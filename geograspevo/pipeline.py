@@ -21,7 +21,7 @@ from .collision import (
 )
 from .errors import ConfigError, GeometryError
 from .features import SAME_CLOSING_COS, camera_outside, cut_box_faces, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frame, with_outline
-from .filtering import band_pass, veil_points
+from .filtering import band_pass, mixed_pixel_steps, veil_points
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
 from .params import TERM_NAMES, DetectParams, RankingWeights
@@ -771,8 +771,13 @@ def _veil_finder(points: np.ndarray, scene: Scene, params: DetectParams):
     return find
 
 
-def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer) -> tuple[np.ndarray, list, int]:
-    """The points standing on the plane (indices into ``kept``) and their clusters."""
+def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer, veils=None) -> tuple[np.ndarray, list, int, np.ndarray]:
+    """The points standing on the plane (indices into ``kept``), their clusters, how many were
+    dropped as noise, and the mixed pixels that went to no cluster (positions in the first).
+
+    ``veils``, for a frame whose sensor makes mixed pixels, is a function of the indices into
+    ``kept`` giving their mixed pixels and veils' ends (:func:`_veil_finder`): the points are then
+    clustered without them, and each goes to the cluster of its nearest point afterwards."""
     with timer("plane"):
         if plane is not None:
             height = signed_distance(kept, plane.coefficients)
@@ -780,8 +785,15 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
         else:
             cand_idx = np.arange(kept.shape[0])
     with timer("cluster"):
-        clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None)
-    return cand_idx, clusters, n_small
+        if veils is None:
+            clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None)
+            return cand_idx, clusters, n_small, np.zeros(0, dtype=np.int64)
+        mask, ends = veils(cand_idx)
+        cloud = kept[cand_idx]
+        clusters, n_small = _solid_clusters(cloud, mask, ends, cluster_params, plane)
+        clusters, strays = _with_mixed(cloud, mask, clusters, cluster_params.tolerance)
+        clusters.sort(key=lambda c: -c.n_points)  # largest first (stable: ties keep the clustering's order)
+    return cand_idx, clusters, n_small, strays
 
 
 def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, gripper: GripperSpec) -> bool:
@@ -798,6 +810,39 @@ def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, grippe
 VEIL_SPLIT_SHARE = 0.15  # the second piece of a cluster split without its mixed pixels holds at least this share of it
 
 
+def _solid_clusters(points: np.ndarray, mask: np.ndarray, ends: np.ndarray, cluster_params, plane: Plane | None) -> tuple[list[Cluster], int]:
+    """(M, 3) points clustered without their mixed pixels ``mask`` (M,), whose veils' near and
+    far ends ``ends`` (V, 2) are positions in ``points`` (-1 elsewhere). Returns the clusters
+    (``indices`` positions among the points not in ``mask``) and how many were dropped as noise."""
+    solid = np.flatnonzero(~mask)
+    position = np.full(mask.size + 1, -1, dtype=np.int64)  # the last entry maps -1 to -1
+    position[solid] = np.arange(solid.size)
+    links = position[ends]
+    links = links[(links >= 0).all(axis=1)]
+    return euclidean_clusters(points[solid], cluster_params, plane.coefficients if plane is not None else None, links)
+
+
+def _with_mixed(points: np.ndarray, mask: np.ndarray, clusters: list[Cluster], tolerance: float) -> tuple[list[Cluster], np.ndarray]:
+    """The clusters of :func:`_solid_clusters` with each mixed pixel given to the cluster of its
+    nearest other point within ``tolerance`` (the edge it blurs). Returns them (``indices``
+    sorted positions in ``points``, in the same order) and the mixed pixels that went to none
+    (the middle of a long veil, or beside noise only: no object's surface, and no obstacle either)."""
+    solid, mixed = np.flatnonzero(~mask), np.flatnonzero(mask)
+    owner = np.full(solid.size + 1, -1, dtype=np.int64)  # the last entry: no neighbour found
+    for k, c in enumerate(clusters):
+        owner[c.indices] = k
+    if mixed.size and solid.size:
+        _, nearest = cKDTree(points[solid], balanced_tree=False, compact_nodes=False).query(points[mixed], distance_upper_bound=tolerance)
+        mixed_owner = owner[nearest]
+    else:
+        mixed_owner = np.full(mixed.size, -1, dtype=np.int64)
+    clusters = [
+        dataclasses.replace(c, indices=np.sort(np.concatenate([solid[c.indices], mixed[mixed_owner == k]])))
+        for k, c in enumerate(clusters)
+    ]
+    return clusters, mixed[mixed_owner < 0]
+
+
 def _veil_free_pieces(
     members: np.ndarray, mask: np.ndarray, ends: np.ndarray, points: np.ndarray, cluster_params, plane: Plane | None
 ) -> tuple[list[Cluster], np.ndarray] | None:
@@ -807,31 +852,17 @@ def _veil_free_pieces(
     ``ends`` (V, 2) their veils' near and far ends as positions in ``members`` (-1 elsewhere).
     Returns, when there are at least two pieces and the second largest holds at least
     ``VEIL_SPLIT_SHARE`` of the cluster's points, the pieces (their ``indices`` sorted subsets of
-    ``members``, their status that of the new clustering; each mixed pixel goes to the piece of
-    its nearest point within the clustering tolerance, the edge it blurs) and the mixed pixels
-    that went to none (the middle of a long veil: no object's surface, and no obstacle either);
-    else None.
+    ``members``, their status that of the new clustering; the mixed pixels as
+    :func:`_with_mixed` gives them) and the mixed pixels that went to none; else None.
     """
     if not mask.any():
         return None
-    solid, mixed = members[~mask], members[mask]
-    position = np.full(members.size + 1, -1, dtype=np.int64)  # over the members; the last entry maps -1 to -1
-    position[np.flatnonzero(~mask)] = np.arange(solid.size)
-    links = position[ends]
-    links = links[(links >= 0).all(axis=1)]
-    clusters, _ = euclidean_clusters(points[solid], cluster_params, plane.coefficients if plane is not None else None, links)
+    cloud = points[members]
+    clusters, _ = _solid_clusters(cloud, mask, ends, cluster_params, plane)
     if len(clusters) < 2 or clusters[1].n_points < VEIL_SPLIT_SHARE * members.size:  # largest first
         return None  # one object and a part of it (an inside, a handle, a rim) more often than two
-    owner = np.full(solid.size + 1, -1, dtype=np.int64)  # the last entry: no neighbour found
-    for k, c in enumerate(clusters):
-        owner[c.indices] = k
-    _, nearest = cKDTree(points[solid], balanced_tree=False, compact_nodes=False).query(points[mixed], distance_upper_bound=cluster_params.tolerance)
-    mixed_owner = owner[nearest]
-    pieces = [
-        dataclasses.replace(c, indices=np.sort(np.concatenate([solid[c.indices], mixed[mixed_owner == k]])))
-        for k, c in enumerate(clusters)
-    ]
-    return pieces, mixed[mixed_owner < 0]  # beside no piece, or beside noise only
+    pieces, strays = _with_mixed(cloud, mask, clusters, cluster_params.tolerance)
+    return [dataclasses.replace(c, indices=members[c.indices]) for c in pieces], members[strays]
 
 
 def _split_by_veils(members: list, retry: list, veils, points: np.ndarray, cluster_params, plane: Plane | None):
@@ -930,6 +961,7 @@ def detect(
         raise GeometryError("the scene has no finite points", source=scene.path)
 
     veils = None
+    everywhere = False  # whether the sensor makes mixed pixels: every cluster is formed without them
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
             warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
@@ -940,6 +972,10 @@ def detect(
             camera_frame = True
             if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
                 veils = _veil_finder(points, scene, params)
+                bridged, steps = mixed_pixel_steps(points, scene.pixels, scene.intrinsics.width, scene.intrinsics.height, params.veil)
+                everywhere = bridged >= params.veil.sensor_min_bridged and bridged >= params.veil.sensor_share * (bridged + steps)
+                if everywhere:
+                    log.info("%d of %d depth steps bridged by mixed pixels: clustering without them", bridged, bridged + steps)
     if filtered.size == 0:
         raise GeometryError(
             f"no point lies inside the band-pass box (x {params.filter.x_min}..{params.filter.x_max}, "
@@ -955,7 +991,8 @@ def detect(
         plane = fit_plane(kept, params.plane, seed)
         if plane is None:
             warnings.append("no dominant plane found: every point is treated as object")
-    cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
+    solid_veils = (lambda at: veils(filtered[at])) if everywhere else None
+    cand_idx, clusters, n_small, strays = _above(kept, plane, params, cluster_params, timer, solid_veils)
     if plane is not None and any(c.status != "ok" for c in clusters):
         with timer("plane"):
             support = _raised_support(kept, cand_idx, clusters, plane, params, seed)
@@ -965,7 +1002,7 @@ def detect(
                 "it is the support, and what stands below it is ignored"
             )
             plane = support
-            cand_idx, clusters, n_small = _above(kept, plane, params, cluster_params, timer)
+            cand_idx, clusters, n_small, strays = _above(kept, plane, params, cluster_params, timer, solid_veils)
     if plane is not None and scene.kind != "rgbd" and not any(c.status == "ok" for c in clusters):
         # Nothing stands on the origin's side of the plane: if something stands on the other
         # and the origin could not see it (every line of sight crosses the table), the origin
@@ -973,15 +1010,15 @@ def detect(
         # the table's top faces away from it. A depth image's origin is its camera.
         flat_params = dataclasses.replace(cluster_params, split=False)  # the split needs a camera
         flipped = plane.flipped()
-        f_idx, f_clusters, f_small = _above(kept, flipped, params, flat_params, timer)
+        f_idx, f_clusters, f_small, f_strays = _above(kept, flipped, params, flat_params, timer)
         f_ok = [c for c in f_clusters if c.status == "ok"]
         if f_ok and _seen_through(plane, np.array([kept[f_idx[c.indices]].mean(axis=0) for c in f_ok])).all():
             warnings.append(
                 "nothing stands on the plane's side towards the origin, objects stand on the other: "
                 "the origin is not the camera (a world frame?), so the plane's normal points away from it"
             )
-            plane, cand_idx, clusters, n_small = flipped, f_idx, f_clusters, f_small
-            veils = None  # the origin is no camera: no line of sight to judge a veil by
+            plane, cand_idx, clusters, n_small, strays = flipped, f_idx, f_clusters, f_small, f_strays
+            veils, everywhere = None, False  # the origin is no camera: no line of sight to judge a veil by
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
@@ -1006,7 +1043,11 @@ def detect(
         return Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
 
     with timer("cluster"):
-        obstacles = build_obstacles([c.indices for c in on_table])
+        unowned = None  # the mixed pixels that went to no cluster are nothing a fingertip meets
+        if strays.size:
+            unowned = np.zeros(cand_idx.size, dtype=bool)
+            unowned[strays] = True
+        obstacles = build_obstacles([c.indices for c in on_table], unowned)
 
     def object_result(cluster: Cluster, idx: np.ndarray, object_id: int, obstacles: Obstacles) -> ObjectResult:
         cloud = points[idx]
@@ -1031,7 +1072,7 @@ def detect(
     members = [filtered[cand_idx[c.indices]] for c in on_table]  # sorted, as cluster indices are
     objects = [object_result(c, idx, k, obstacles) for k, (c, idx) in enumerate(zip(on_table, members))]
     retry = [k for k, o in enumerate(objects) if _maybe_welded(o, on_table[k], cluster_params, gripper)]
-    if veils is not None and retry:  # a cluster without a grasp may be two objects welded by mixed pixels
+    if veils is not None and retry and not everywhere:  # a cluster without a grasp may be two objects welded by mixed pixels
         with timer("cluster"):
             pieces, strays = _split_by_veils(members, retry, veils, points, cluster_params, plane)
             if pieces and plane is not None:  # a piece must stand on the table like any cluster

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from geograspevo.errors import ConfigError
-from geograspevo.filtering import band_pass, veil_points
+from geograspevo.filtering import band_pass, mixed_pixel_steps, veil_points
 from geograspevo.params import FilterParams, VeilParams
 
 
@@ -91,7 +91,16 @@ def test_veil_points_ignore_invalid_neighbours_and_can_be_disabled():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"max_angle_deg": 0}, "max_angle_deg"), ({"min_jump": -1.0}, "min_jump"), ({"min_gap": 0.03}, "min_gap 0.03 must be below"), ({"enabled": "yes"}, "enabled")],
+    [
+        ({"max_angle_deg": 0}, "max_angle_deg"),
+        ({"min_jump": -1.0}, "min_jump"),
+        ({"min_gap": 0.03}, "min_gap 0.03 must be below"),
+        ({"enabled": "yes"}, "enabled"),
+        ({"sensor_share": -0.1}, "sensor_share"),
+        ({"sensor_share": float("nan")}, "sensor_share"),
+        ({"sensor_min_bridged": 2.5}, "sensor_min_bridged"),
+        ({"sensor_min_bridged": -1}, "sensor_min_bridged"),
+    ],
 )
 def test_invalid_veil_params(kwargs, match):
     with pytest.raises(ConfigError, match=match):
@@ -112,3 +121,28 @@ def test_veil_points_take_points_at_the_origin_for_invalid_pixels():
     with_origin = np.vstack([points, np.zeros((h, 3))])
     veil, links = veil_points(with_origin, np.r_[pixels, column], w, h)
     assert not veil.any() and links.shape == (0, 2)
+
+
+@pytest.mark.parametrize("veil_depths, bridged, steps", [([], 0, 30), ([1.0], 30, 60), ([0.9, 1.1], 60, 90), ([0.805, 1.195], 0, 30)])
+def test_mixed_pixel_steps_count_the_depth_steps_with_a_pixel_in_between(veil_depths, bridged, steps):
+    """The 40 cm step between two walls, in each of 30 rows: sharp, it is one step per row. One
+    column of mixed pixels at 1.0 m bridges it once per row and makes two steps of 20 cm; two
+    columns (0.9, 1.1) bridge it twice per row (0.8 -> 0.9 -> 1.1 and 0.9 -> 1.1 -> 1.2) and make
+    three steps. Pixels within ``min_gap`` of a wall are its edge: no bridge, one step."""
+    points, pixels = _grid_scene(_step_with_veil(veil_depths))
+    assert mixed_pixel_steps(points, pixels, 40, 30) == (bridged, steps)
+
+
+def test_mixed_pixel_steps_skip_invalid_pixels_and_smooth_surfaces():
+    depth = _step_with_veil([1.0])
+    depth[::2, 20] = 0.0  # every other row's mixed pixel missing: a gap, no step, no bridge
+    points, pixels = _grid_scene(depth)
+    assert mixed_pixel_steps(points, pixels, 40, 30) == (15, 30)
+    # An organised cloud's invalid pixels at the origin are no pixels either.
+    with_origin = np.vstack([points, np.zeros((15, 3))])
+    assert mixed_pixel_steps(with_origin, np.r_[pixels, np.arange(0, 30, 2) * 40 + 20], 40, 30) == (15, 30)
+    # A plane at 60 degrees of incidence: neither steps nor bridges, however deep.
+    v = np.arange(30, dtype=float)[:, None]
+    ramp = np.ascontiguousarray(np.broadcast_to(0.6 + 0.01 * v, (30, 40)))
+    points, pixels = _grid_scene(ramp, f=100.0)
+    assert mixed_pixel_steps(points, pixels, 40, 30) == (0, 0)

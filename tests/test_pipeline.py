@@ -925,6 +925,47 @@ def test_mixed_pixels_no_longer_join_an_object_to_a_taller_one_behind_it():
     assert len(spans.objects) == 1 and spans.objects[0].status == "ok"
 
 
+def test_a_frame_whose_sensor_makes_mixed_pixels_is_clustered_without_them():
+    """The two boxes of the test above, and two more boxes apart: with the mixed pixels along
+    every depth edge, 760 of the frame's steps are bridged (at least 500, and 10 %: a sensor
+    that makes them), and the frame is clustered without its mixed pixels. paper-3f, whose hand
+    spans both boxes, got one object with a grasp of the welded pair; now each box is an object
+    of its own with a grasp, the same pieces as the retry finds for robotiq-2f-85 above. The
+    rendered frame without mixed pixels bridges almost none of its steps."""
+    from geograspevo.filtering import mixed_pixel_steps
+    from geograspevo.params import VeilParams
+
+    boxes = [_box_mesh(-0.04, 0.04, -0.03, 0.03, 0, 0.06), _box_mesh(-0.06, 0.06, 0.07, 0.13, 0, 0.16)]
+    apart = [_box_mesh(-0.25, -0.19, -0.03, 0.03, 0, 0.12), _box_mesh(0.19, 0.25, -0.03, 0.03, 0, 0.12)]
+    scene, owner = _veiled_view(boxes + apart)
+    bridged, steps = mixed_pixel_steps(scene.points, scene.pixels, 640, 480)
+    assert bridged >= 500 and bridged >= 0.1 * (bridged + steps), (bridged, steps)
+    welded = detect(scene, "paper-3f", seed=0, params=DetectParams(veil=VeilParams(sensor_min_bridged=bridged + 1)))
+    assert sorted(map(sorted, _mesh_shares(welded, owner))) == [[1, 2], [3], [4]]
+    pair = next(o for o, s in zip(welded.objects, _mesh_shares(welded, owner)) if len(s) == 2)
+    assert pair.status == "ok"  # a grasp: the retry of clusters without one leaves it welded
+    result = detect(scene, "paper-3f", seed=0)
+    shares = _mesh_shares(result, owner)
+    assert len(shares) == 4 and all(max(s.values()) == 1.0 for s in shares)
+    assert all(o.status == "ok" for o, s in zip(result.objects, shares) if set(s) <= {1, 2})
+    sizes = {next(iter(s)): o.n_points for o, s in zip(result.objects, shares)}
+    single, _ = _veiled_view(boxes)
+    retried = detect(single, "robotiq-2f-85", seed=0)
+    assert sorted(o.n_points for o in retried.objects) == sorted([sizes[1], sizes[2]])
+    # Every point of a box is in its object; no mixed pixel is in two.
+    assert sum(np.count_nonzero(owner[o.indices] > 0) for o in result.objects) == sum(np.count_nonzero(owner[o.indices] > 0) for o in welded.objects)
+    from geograspevo.io import Intrinsics, scene_from_depth
+    from geograspevo.synth import render_depth
+
+    intr = Intrinsics(width=640, height=480, fx=570.0, fy=570.0, cx=319.5, cy=239.5)
+    eye, table2cam = table_camera(45.0, -90.0, 0.7)
+    table = (np.array([[tx, ty, 0.0] for tx in (-0.4, 0.4) for ty in (-0.4, 0.4)]), np.array([[0, 1, 3], [0, 3, 2]]))
+    depth, _, _ = render_depth([((v - eye) @ table2cam.T, t) for v, t in [table, *boxes, *apart]], intr)
+    clean = scene_from_depth(depth, intr)
+    bridged, steps = mixed_pixel_steps(clean.points, clean.pixels, 640, 480)
+    assert bridged < 0.05 * steps, (bridged, steps)
+
+
 def test_sort_by_closure_puts_grasps_in_planned_force_closure_first_from_a_wider_pool():
     """``sort_by="closure"`` orders an object's grasps by planned force closure, then score, over
     a pool four times ``top_k`` wide: on the mug sample robotiq-2f-85's fifth grasp by score is not

@@ -5,6 +5,7 @@ import pytest
 
 from conftest import assert_contacts_supported, assert_opposite_sides
 from geograspevo import detect, load_gripper, load_scene
+from geograspevo.params import DetectParams
 
 UOC_FRAMES = ["000000", "000002", "000004", "000005", "000006", "000008"]
 
@@ -95,9 +96,11 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
     # Measured (session 18, the mixed-pixel retry on: clusters larger than the hand or too large
     # clustered again without their mixed pixels): paper-3f 28 of 31 fitting objects,
     # robotiq-2f-85 26 of 32, allegro 29 of 34 (session 17: 25 of 27, 25 of 31, 28 of 32; the
-    # new objects were inside merged clusters before). The misses: a wide low bowl (every fingertip would touch the
-    # table), slivers, objects with no feasible tuple. The issue asks for every one, so this is
-    # not yet met (see the issue note).
+    # new objects were inside merged clusters before). Session 23 (frames whose sensor makes mixed
+    # pixels clustered without them): paper-3f 31 of 33, robotiq-2f-85 28 of 34, allegro 30 of 35.
+    # The misses: slivers, objects with no feasible tuple, a wide low bowl for robotiq-2f-85
+    # (every fingertip would touch the table). The issue asks for every one, so this is not yet
+    # met (see the issue note).
     assert n_ok >= 0.8 * n_fitting, missed
 
 
@@ -106,6 +109,39 @@ def test_single_segmented_object_without_table(shared_data):
     result = detect(scene, "robotiq-2f-85")
     assert result.plane is None or len(result.objects) == 1
     assert len(result.objects) == 1 and result.objects[0].grasps
+
+
+def test_uoc_frame_is_clustered_without_its_mixed_pixels_the_mug_apart_from_the_drill(shared_data):
+    """UOC frame 000002: its sensor bridges most depth steps with mixed pixels, so the frame is
+    clustered without them. The mug stood welded to the drill behind it and to half of the teal
+    bowl in front (one object with a grasp, so the retry of clusters without one never split
+    it); now the mug is an object of its own with a grasp, apart from the drill, and the bowl is
+    one object. Pixels (u, v) chosen on the colour image: the mug's body, the drill's barrel,
+    the bowl's left and right halves."""
+    from geograspevo.filtering import mixed_pixel_steps
+    from geograspevo.params import VeilParams
+
+    folder = shared_data / "rgbd" / "uoc_demo"
+    scene = load_scene(folder / "000002-depth.png", color=folder / "000002-color.png", intrinsics=folder / "intrinsics.json")
+    bridged, steps = mixed_pixel_steps(scene.points, scene.pixels, 640, 480)
+    assert bridged >= 500 and bridged >= 0.3 * (bridged + steps), (bridged, steps)
+
+    def owners(result):
+        where = {name: v * 640 + u for name, (u, v) in {"mug": (470, 130), "drill": (360, 120), "bowl_left": (300, 200), "bowl_right": (340, 190)}.items()}
+        found = {}
+        for k, o in enumerate(result.objects):
+            seen = np.isin(list(where.values()), scene.pixels[o.indices])
+            found.update({name: k for name, hit in zip(where, seen) if hit})
+        return found
+
+    old = detect(scene, "paper-3f", seed=0, params=DetectParams(veil=VeilParams(sensor_min_bridged=10**9)))
+    before = owners(old)
+    assert before["mug"] == before["drill"] == before["bowl_right"] != before["bowl_left"]
+    assert old.objects[before["mug"]].status == "ok"
+    result = detect(scene, "paper-3f", seed=0)
+    after = owners(result)
+    assert len(set(after[name] for name in ("mug", "drill", "bowl_left"))) == 3 and after["bowl_left"] == after["bowl_right"]
+    assert result.objects[after["mug"]].status == "ok" and result.objects[after["bowl_left"]].status == "ok"
 
 
 def test_uoc_mixed_pixels_no_longer_weld_a_mug_to_the_pitcher_behind_it(shared_data):
