@@ -893,8 +893,9 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
     cluster too large to be an object. A plane fitted to such a cluster that is parallel to the
     dominant one (within ``support_angle_deg``), at least ``support_min_height`` above it, and
     covers at least ``support_area`` m^2 (more than any face a gripper could span) is the
-    support instead, unless an object stands on the dominant plane outside it; of several, the
-    one with the most inliers. Returns it (inliers over ``kept``), or None. A table top more than
+    support instead, unless the clusters standing on the dominant plane outside its footprint
+    hold more points than those inside it (a table's legs); of several, the one with the most
+    inliers. Returns it (inliers over ``kept``), or None. A table top more than
     ``max_height`` above the floor is never a cluster, so it is not found here."""
     cos_max = np.cos(np.radians(params.plane.support_angle_deg))
     found = []
@@ -909,11 +910,19 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
         if rise < params.plane.support_min_height or upper.area < params.plane.support_area:
             continue
         found.append((upper, idx))
-    # Only if nothing else stands on the dominant plane: objects beside the raised surface (a
-    # table's objects, with a crate or a chair seat behind them) say the dominant plane is the support.
+    # Only if what else stands on the dominant plane stands mostly under the raised surface (a
+    # table's legs): objects beside it (a table's objects, with a crate or a chair seat behind
+    # them) say the dominant plane is the support. By points, so that a sliver of a few hundred
+    # points at the floor's far edge does not outvote the legs.
     others = [c for c in clusters if c.status == "ok"]
     centres = np.array([kept[cand_idx[c.indices]].mean(axis=0) for c in others]).reshape(-1, 3)
-    found = [f for f in found if not others or f[0].footprint_inside(centres, params.plane.hull_margin).all()]
+    sizes = np.array([c.n_points for c in others], dtype=np.int64)
+
+    def under(surface: Plane) -> bool:
+        inside = surface.footprint_inside(centres, params.plane.hull_margin)
+        return int(sizes[~inside].sum()) <= int(sizes[inside].sum())
+
+    found = [f for f in found if not others or under(f[0])]
     if not found:
         return None
     upper, idx = max(found, key=lambda f: f[0].n_inliers)

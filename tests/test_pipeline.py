@@ -308,6 +308,27 @@ def test_a_table_on_a_visible_floor_is_the_support(rng):
     assert "too large" in plain.objects[0].reason and plain.objects[0].n_points > 5 * result.objects[0].n_points
 
 
+def test_a_small_object_on_the_floor_beside_the_table_does_not_veto_its_support(rng):
+    """The table of the test above, and a 4 cm cube on the floor outside its footprint (on UOC
+    000005, a 179-point sliver at the floor's far edge): the table's legs, under its top, hold
+    more points than the cube, so the table top is still the support and the can and the box on
+    it are the objects; the cube, below the support, is ignored. A floor object larger than the
+    legs keeps the floor the support."""
+    from test_cluster import _box, _can, _view
+
+    table = [_box(-0.3, 0.3, -0.2, 0.2, 0.36, 0.40)] + [
+        _box(x - 0.02, x + 0.02, y - 0.02, y + 0.02, 0.0, 0.36) for x in (-0.27, 0.27) for y in (-0.17, 0.17)
+    ]
+    objects = [_can(-0.1, 0.0, 0.035, 0.40, 0.52), _box(0.05, 0.12, -0.05, 0.05, 0.40, 0.55)]
+    floor = [_box(-1.5, 1.5, -1.5, 1.5, -0.02, 0.0)]
+    for beside, support in ((_box(0.40, 0.44, -0.30, -0.26, 0.0, 0.04), True), (_box(0.40, 0.70, -0.45, -0.15, 0.0, 0.30), False)):
+        points, _, _ = _view(floor + table + objects + [beside], rng, azimuth_deg=-90, elevation_deg=55, distance=1.4)
+        result = detect(points, "paper-3f", seed=0)
+        assert any("table on a visible floor" in w for w in result.warnings) == support
+        if support:
+            assert len(result.objects) == 2 and all(o.grasps for o in result.objects)
+
+
 def test_a_large_raised_surface_beside_objects_is_not_the_support(rng):
     """The table is dominant and holds a can; behind it stands a wide low crate (too large to
     be an object, its top 0.4 m^2): the table stays the support."""
