@@ -13,7 +13,7 @@ __all__ = ["band_pass", "mixed_pixel_steps", "veil_points"]
 # reaches: a veil one to three pixels wide is crossed at reach 2.
 _DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))
 _REACHES = (1, 2)
-MIXED_STEP_M = 0.03  # a depth step of the sensor test (mixed_pixel_share), m
+MIXED_STEP_M = 0.03  # a depth step of the sensor test (mixed_pixel_steps), m
 
 
 def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.ndarray:

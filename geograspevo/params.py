@@ -89,7 +89,7 @@ class VeilParams:
     pixels) a cluster that gets no grasp and is larger than the hand opens or too large
     (``pipeline._maybe_welded``) is clustered again without its mixed pixels, and its pieces
     replace it when there are two or more. ``enabled=False`` does neither; ``sensor_share``
-    above 1 keeps to the second.
+    above 1 keeps to the second, and so does a frame with no bridged step at all.
     """
 
     enabled: bool = True

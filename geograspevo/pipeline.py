@@ -792,7 +792,7 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
         cloud = kept[cand_idx]
         clusters, n_small = _solid_clusters(cloud, mask, ends, cluster_params, plane)
         clusters, strays = _with_mixed(cloud, mask, clusters, cluster_params.tolerance)
-        clusters.sort(key=lambda c: -c.n_points)  # largest first (stable: ties keep the clustering's order)
+        clusters.sort(key=lambda c: (-c.n_points, int(c.indices[0])))  # largest first, ties by their smallest index
     return cand_idx, clusters, n_small, strays
 
 
@@ -894,8 +894,8 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
     dominant one (within ``support_angle_deg``), at least ``support_min_height`` above it, and
     covers at least ``support_area`` m^2 (more than any face a gripper could span) is the
     support instead, unless the clusters standing on the dominant plane outside its footprint
-    hold more points than those inside it (a table's legs); of several, the one with the most
-    inliers. Returns it (inliers over ``kept``), or None. A table top more than
+    hold more points than those under it (inside the footprint and below it: a table's legs);
+    of several, the one with the most inliers. Returns it (inliers over ``kept``), or None. A table top more than
     ``max_height`` above the floor is never a cluster, so it is not found here."""
     cos_max = np.cos(np.radians(params.plane.support_angle_deg))
     found = []
@@ -911,16 +911,18 @@ def _raised_support(kept: np.ndarray, cand_idx: np.ndarray, clusters: list, plan
             continue
         found.append((upper, idx))
     # Only if what else stands on the dominant plane stands mostly under the raised surface (a
-    # table's legs): objects beside it (a table's objects, with a crate or a chair seat behind
-    # them) say the dominant plane is the support. By points, so that a sliver of a few hundred
-    # points at the floor's far edge does not outvote the legs.
+    # table's legs: inside its footprint and below it): objects beside it (a table's objects,
+    # with a crate or a chair seat behind them) say the dominant plane is the support. By
+    # points, so that a sliver of a few hundred points at the floor's far edge does not outvote
+    # the legs; what stands on the raised surface itself does not count either way.
     others = [c for c in clusters if c.status == "ok"]
     centres = np.array([kept[cand_idx[c.indices]].mean(axis=0) for c in others]).reshape(-1, 3)
     sizes = np.array([c.n_points for c in others], dtype=np.int64)
 
     def under(surface: Plane) -> bool:
         inside = surface.footprint_inside(centres, params.plane.hull_margin)
-        return int(sizes[~inside].sum()) <= int(sizes[inside].sum())
+        below = inside & (signed_distance(centres, surface.coefficients) < 0)  # not what stands on it
+        return int(sizes[~inside].sum()) <= int(sizes[below].sum())
 
     found = [f for f in found if not others or under(f[0])]
     if not found:
@@ -982,7 +984,7 @@ def detect(
             if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
                 veils = _veil_finder(points, scene, params)
                 bridged, steps = mixed_pixel_steps(points, scene.pixels, scene.intrinsics.width, scene.intrinsics.height, params.veil)
-                everywhere = bridged >= params.veil.sensor_min_bridged and bridged >= params.veil.sensor_share * (bridged + steps)
+                everywhere = bridged > 0 and bridged >= params.veil.sensor_min_bridged and bridged >= params.veil.sensor_share * (bridged + steps)
                 if everywhere:
                     log.info("%d of %d depth steps bridged by mixed pixels: clustering without them", bridged, bridged + steps)
     if filtered.size == 0:
@@ -1000,7 +1002,7 @@ def detect(
         plane = fit_plane(kept, params.plane, seed)
         if plane is None:
             warnings.append("no dominant plane found: every point is treated as object")
-    solid_veils = (lambda at: veils(filtered[at])) if everywhere else None
+    solid_veils = (lambda at, find=veils: find(filtered[at])) if everywhere else None
     cand_idx, clusters, n_small, strays = _above(kept, plane, params, cluster_params, timer, solid_veils)
     if plane is not None and any(c.status != "ok" for c in clusters):
         with timer("plane"):

@@ -131,6 +131,10 @@ def test_mixed_pixel_steps_count_the_depth_steps_with_a_pixel_in_between(veil_de
     three steps. Pixels within ``min_gap`` of a wall are its edge: no bridge, one step."""
     points, pixels = _grid_scene(_step_with_veil(veil_depths))
     assert mixed_pixel_steps(points, pixels, 40, 30) == (bridged, steps)
+    # The same step down the columns (the image transposed): each of the 30 columns crosses it once.
+    depth = np.ascontiguousarray(_step_with_veil(veil_depths).T)
+    points, pixels = _grid_scene(depth)
+    assert mixed_pixel_steps(points, pixels, 30, 40) == (bridged, steps)
 
 
 def test_mixed_pixel_steps_skip_invalid_pixels_and_smooth_surfaces():

@@ -971,10 +971,14 @@ def test_a_frame_whose_sensor_makes_mixed_pixels_is_clustered_without_them():
     assert all(o.status == "ok" for o, s in zip(result.objects, shares) if set(s) <= {1, 2})
     sizes = {next(iter(s)): o.n_points for o, s in zip(result.objects, shares)}
     single, _ = _veiled_view(boxes)
+    few, _ = mixed_pixel_steps(single.points, single.pixels, 640, 480)
+    assert few < 500  # the two boxes alone take the retry's path
     retried = detect(single, "robotiq-2f-85", seed=0)
     assert sorted(o.n_points for o in retried.objects) == sorted([sizes[1], sizes[2]])
-    # Every point of a box is in its object; no mixed pixel is in two.
+    # Every point of the boxes is in one object, as on the old path; the objects share no point.
     assert sum(np.count_nonzero(owner[o.indices] > 0) for o in result.objects) == sum(np.count_nonzero(owner[o.indices] > 0) for o in welded.objects)
+    together = np.concatenate([o.indices for o in result.objects])
+    assert np.unique(together).size == together.size
     from geograspevo.io import Intrinsics, scene_from_depth
     from geograspevo.synth import render_depth
 

@@ -104,11 +104,11 @@ def test_uoc_every_fitting_object_gets_a_grasp_on_its_surface(shared_data, gripp
     # pixels clustered without them): paper-3f 31 of 33, robotiq-2f-85 28 of 34, allegro 30 of 35;
     # then, with the coffee table of 000005 the support again (its two legs, which robotiq-2f-85
     # grasped, no longer objects; a soft bag on the table, a new object, without a grasp for it):
-    # paper-3f 31 of 33, robotiq-2f-85 26 of 33 (0.79), allegro 30 of 35. The floor is 0.75 since:
-    # the two grasps it lost were of table legs. The misses: slivers, objects with no feasible
-    # tuple, a wide low bowl for robotiq-2f-85 (every fingertip would touch the table). The issue
-    # asks for every one, so this is not yet met (see the issue note).
-    assert n_ok >= 0.75 * n_fitting, missed
+    # paper-3f 31 of 33, robotiq-2f-85 26 of 33 (0.79), allegro 30 of 35. robotiq-2f-85's floor
+    # is 0.75 since: the two grasps it lost were of table legs. The misses: slivers, objects with
+    # no feasible tuple, a wide low bowl for robotiq-2f-85 (every fingertip would touch the
+    # table). The issue asks for every one, so this is not yet met (see the issue note).
+    assert n_ok >= (0.75 if gripper_name == "robotiq-2f-85" else 0.8) * n_fitting, missed
 
 
 def test_single_segmented_object_without_table(shared_data):
