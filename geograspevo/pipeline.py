@@ -973,6 +973,7 @@ def detect(
 
     veils = None
     everywhere = False  # whether the sensor makes mixed pixels: every cluster is formed without them
+    mixed_pixels = None  # the sensor test's counts, for the output
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
             warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
@@ -985,6 +986,7 @@ def detect(
                 veils = _veil_finder(points, scene, params)
                 bridged, steps = mixed_pixel_steps(points, scene.pixels, scene.intrinsics.width, scene.intrinsics.height, params.veil)
                 everywhere = bridged > 0 and bridged >= params.veil.sensor_min_bridged and bridged >= params.veil.sensor_share * (bridged + steps)
+                mixed_pixels = {"bridged": bridged, "steps": steps, "clustered_without": everywhere}
                 if everywhere:
                     log.info("%d of %d depth steps bridged by mixed pixels: clustering without them", bridged, bridged + steps)
     if filtered.size == 0:
@@ -1030,6 +1032,8 @@ def detect(
             )
             plane, cand_idx, clusters, n_small, strays = flipped, f_idx, f_clusters, f_small, f_strays
             veils, everywhere = None, False  # the origin is no camera: no line of sight to judge a veil by
+            if mixed_pixels is not None:
+                mixed_pixels["clustered_without"] = False
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
@@ -1117,7 +1121,8 @@ def detect(
     for stage in ("features", "candidates", "ranking", "quality"):
         timer.ms.setdefault(stage, 0.0)
     return DetectResult(
-        input={"path": scene.path, "kind": scene.kind, "n_points": scene.n_points, "n_raw": scene.n_raw},
+        input={"path": scene.path, "kind": scene.kind, "n_points": scene.n_points, "n_raw": scene.n_raw}
+        | ({"mixed_pixels": mixed_pixels} if mixed_pixels is not None else {}),
         gripper={
             "name": gripper.name,
             "n_fingers": gripper.n_fingers,

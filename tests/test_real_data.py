@@ -146,6 +146,8 @@ def test_uoc_frame_is_clustered_without_its_mixed_pixels_the_mug_apart_from_the_
     assert before["mug"] == before["drill"] == before["bowl_right"] != before["bowl_left"]
     assert old.objects[before["mug"]].status == "ok"
     result = detect(scene, "paper-3f", seed=0)
+    assert result.to_dict()["input"]["mixed_pixels"] == {"bridged": bridged, "steps": steps, "clustered_without": True}
+    assert old.to_dict()["input"]["mixed_pixels"]["clustered_without"] is False
     after = owners(result)
     assert len(set(after[name] for name in ("mug", "drill", "bowl_left"))) == 3 and after["bowl_left"] == after["bowl_right"]
     assert result.objects[after["mug"]].status == "ok" and result.objects[after["bowl_left"]].status == "ok"
