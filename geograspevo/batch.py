@@ -1233,7 +1233,9 @@ def _raise_keyboard_interrupt(signum, frame):  # pragma: no cover - exercised by
     help="Run on this Dask scheduler's workers instead (needs geograspevo[dask]).",
 )
 @click.option("--no-split", is_flag=True, help="Plain Euclidean clusters: do not split touching or stacked objects.")
-@click.option("--keep-mixed-pixels", is_flag=True, help="Keep a depth image's mixed pixels in the clustering (as detect).")
+@click.option(
+    "--keep-mixed-pixels", is_flag=True, help="Keep a depth image's mixed pixels in the clustering (as detect)."
+)
 @click.option("--no-timing", is_flag=True, help="timing_ms and ms as null, for byte-identical repeated runs.")
 @click.option("--overwrite", is_flag=True, help="Recompute inputs whose output already exists.")
 @click.pass_context

@@ -187,7 +187,12 @@ def _summary(result) -> str:
 @click.option("--contact-model", type=click.Choice(["soft", "point"]), default="soft", show_default=True, help="Contact model of the quality metrics.")
 @click.option("--friction", type=click.FloatRange(min=0, min_open=True, max=5), help="Friction coefficient (default: the gripper's, else 0.5).")
 @click.option("--no-split", is_flag=True, help="Plain Euclidean clusters: do not split touching or stacked objects (docs/algorithm.md, section 1).")
-@click.option("--keep-mixed-pixels", is_flag=True, help="Keep a depth image's mixed pixels (the veil between an edge and the background) in the clustering: neither a frame whose sensor makes them nor an object without a grasp is clustered without them.")
+@click.option(
+    "--keep-mixed-pixels",
+    is_flag=True,
+    help="Keep a depth image's mixed pixels (the veil between an edge and the background) in the clustering: "
+    "neither a frame whose sensor makes them nor an object without a grasp is clustered without them.",
+)
 @click.option("--no-timing", is_flag=True, help="Write timing_ms as null, for byte-identical repeated runs.")
 @click.pass_context
 @_guarded

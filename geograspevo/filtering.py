@@ -33,7 +33,9 @@ def band_pass(points: np.ndarray, params: FilterParams = FilterParams()) -> np.n
         )
 
 
-def mixed_pixel_steps(points: np.ndarray, pixels: np.ndarray, width: int, height: int, params: VeilParams = VeilParams()) -> tuple[int, int]:
+def mixed_pixel_steps(
+    points: np.ndarray, pixels: np.ndarray, width: int, height: int, params: VeilParams = VeilParams()
+) -> tuple[int, int]:
     """How often the depth image's steps have a pixel in between: whether the sensor makes mixed pixels.
 
     Along the rows and columns, a *step* is two neighbouring valid pixels whose depths differ by

@@ -84,8 +84,8 @@ class VeilParams:
     the pixel is more than ``min_gap`` from each of them (a point of the edge itself stays).
     For depth images and organised clouds seen from the origin. A frame from a sensor that
     makes mixed pixels (``filtering.mixed_pixel_steps``: at least ``sensor_min_bridged`` of its
-    depth steps, and ``sensor_share`` of them, have a pixel in between) is clustered without them, each going back to the object of
-    its nearest point afterwards. In any other frame (a rendered one, a sensor that drops such
+    depth steps, and ``sensor_share`` of them, have a pixel in between) is clustered without
+    them, each going back to the object of its nearest point afterwards. In any other frame (a rendered one, a sensor that drops such
     pixels) a cluster that gets no grasp and is larger than the hand opens or too large
     (``pipeline._maybe_welded``) is clustered again without its mixed pixels, and its pieces
     replace it when there are two or more. ``enabled=False`` does neither; ``sensor_share``
@@ -110,9 +110,13 @@ class VeilParams:
         if not self.min_gap < self.min_jump:
             raise ConfigError(f"veil min_gap {self.min_gap} must be below min_jump {self.min_jump}")
         if not (_finite_number(self.sensor_share) and self.sensor_share >= 0):
-            raise ConfigError(f"veil sensor_share: expected a non-negative number (a share; above 1: never), got {self.sensor_share!r}")
+            raise ConfigError(
+                f"veil sensor_share: expected a non-negative number (a share; above 1: never), got {self.sensor_share!r}"
+            )
         if not (isinstance(self.sensor_min_bridged, numbers.Integral) and self.sensor_min_bridged >= 0):
-            raise ConfigError(f"veil sensor_min_bridged: expected a whole number of at least 0, got {self.sensor_min_bridged!r}")
+            raise ConfigError(
+                f"veil sensor_min_bridged: expected a whole number of at least 0, got {self.sensor_min_bridged!r}"
+            )
 
 
 @dataclass(frozen=True)

@@ -771,7 +771,9 @@ def _veil_finder(points: np.ndarray, scene: Scene, params: DetectParams):
     return find
 
 
-def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer, veils=None) -> tuple[np.ndarray, list, int, np.ndarray]:
+def _above(
+    kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_params, timer, veils=None
+) -> tuple[np.ndarray, list, int, np.ndarray]:
     """The points standing on the plane (indices into ``kept``), their clusters, how many were
     dropped as noise, and the mixed pixels that went to no cluster (positions in the first).
 
@@ -786,7 +788,8 @@ def _above(kept: np.ndarray, plane: Plane | None, params: DetectParams, cluster_
             cand_idx = np.arange(kept.shape[0])
     with timer("cluster"):
         if veils is None:
-            clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, plane.coefficients if plane is not None else None)
+            table = plane.coefficients if plane is not None else None
+            clusters, n_small = euclidean_clusters(kept[cand_idx], cluster_params, table)
             return cand_idx, clusters, n_small, np.zeros(0, dtype=np.int64)
         mask, ends = veils(cand_idx)
         cloud = kept[cand_idx]
@@ -810,7 +813,9 @@ def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, grippe
 VEIL_SPLIT_SHARE = 0.15  # the second piece of a cluster split without its mixed pixels holds at least this share of it
 
 
-def _solid_clusters(points: np.ndarray, mask: np.ndarray, ends: np.ndarray, cluster_params, plane: Plane | None) -> tuple[list[Cluster], int]:
+def _solid_clusters(
+    points: np.ndarray, mask: np.ndarray, ends: np.ndarray, cluster_params, plane: Plane | None
+) -> tuple[list[Cluster], int]:
     """(M, 3) points clustered without their mixed pixels ``mask`` (M,), whose veils' near and
     far ends ``ends`` (V, 2) are positions in ``points`` (-1 elsewhere). Returns the clusters
     (``indices`` positions among the points not in ``mask``) and how many were dropped as noise."""
@@ -822,7 +827,9 @@ def _solid_clusters(points: np.ndarray, mask: np.ndarray, ends: np.ndarray, clus
     return euclidean_clusters(points[solid], cluster_params, plane.coefficients if plane is not None else None, links)
 
 
-def _with_mixed(points: np.ndarray, mask: np.ndarray, clusters: list[Cluster], tolerance: float) -> tuple[list[Cluster], np.ndarray]:
+def _with_mixed(
+    points: np.ndarray, mask: np.ndarray, clusters: list[Cluster], tolerance: float
+) -> tuple[list[Cluster], np.ndarray]:
     """The clusters of :func:`_solid_clusters` with each mixed pixel given to the cluster of its
     nearest other point within ``tolerance`` (the edge it blurs). Returns them (``indices``
     sorted positions in ``points``, in the same order) and the mixed pixels that went to none
@@ -832,7 +839,8 @@ def _with_mixed(points: np.ndarray, mask: np.ndarray, clusters: list[Cluster], t
     for k, c in enumerate(clusters):
         owner[c.indices] = k
     if mixed.size and solid.size:
-        _, nearest = cKDTree(points[solid], balanced_tree=False, compact_nodes=False).query(points[mixed], distance_upper_bound=tolerance)
+        tree = cKDTree(points[solid], balanced_tree=False, compact_nodes=False)
+        _, nearest = tree.query(points[mixed], distance_upper_bound=tolerance)
         mixed_owner = owner[nearest]
     else:
         mixed_owner = np.full(mixed.size, -1, dtype=np.int64)
@@ -984,11 +992,17 @@ def detect(
             camera_frame = True
             if _organised(scene) and params.veil.enabled:  # a depth image's mixed pixels join objects to what lies behind them
                 veils = _veil_finder(points, scene, params)
-                bridged, steps = mixed_pixel_steps(points, scene.pixels, scene.intrinsics.width, scene.intrinsics.height, params.veil)
-                everywhere = bridged > 0 and bridged >= params.veil.sensor_min_bridged and bridged >= params.veil.sensor_share * (bridged + steps)
+                intr = scene.intrinsics
+                bridged, steps = mixed_pixel_steps(points, scene.pixels, intr.width, intr.height, params.veil)
+                everywhere = (
+                    bridged > 0
+                    and bridged >= params.veil.sensor_min_bridged
+                    and bridged >= params.veil.sensor_share * (bridged + steps)
+                )
                 mixed_pixels = {"bridged": bridged, "steps": steps, "clustered_without": everywhere}
                 if everywhere:
-                    log.info("%d of %d depth steps bridged by mixed pixels: clustering without them", bridged, bridged + steps)
+                    log.info("%d of %d depth steps bridged by mixed pixels: clustering without them",
+                             bridged, bridged + steps)
     if filtered.size == 0:
         raise GeometryError(
             f"no point lies inside the band-pass box (x {params.filter.x_min}..{params.filter.x_max}, "
@@ -1087,7 +1101,9 @@ def detect(
     members = [filtered[cand_idx[c.indices]] for c in on_table]  # sorted, as cluster indices are
     objects = [object_result(c, idx, k, obstacles) for k, (c, idx) in enumerate(zip(on_table, members))]
     retry = [k for k, o in enumerate(objects) if _maybe_welded(o, on_table[k], cluster_params, gripper)]
-    if veils is not None and retry and not everywhere:  # a cluster without a grasp may be two objects welded by mixed pixels
+    # A cluster without a grasp may be two objects welded by mixed pixels (a frame clustered
+    # without them has none left to retry).
+    if veils is not None and retry and not everywhere:
         with timer("cluster"):
             pieces, strays = _split_by_veils(members, retry, veils, points, cluster_params, plane)
             if pieces and plane is not None:  # a piece must stand on the table like any cluster

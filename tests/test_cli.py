@@ -32,7 +32,8 @@ def test_detect_sample_to_file(runner, tmp_path):
     assert data["gripper"]["name"] == "robotiq-3f" and data["gripper"]["n_fingers"] == 3
     assert data["input"]["kind"] == "rgbd"
     # A rendered frame has no mixed pixels: the sensor test's counts, and the usual path.
-    assert data["input"]["mixed_pixels"]["bridged"] < 500 and data["input"]["mixed_pixels"]["clustered_without"] is False
+    mixed = data["input"]["mixed_pixels"]
+    assert mixed["bridged"] < 500 and mixed["clustered_without"] is False
     assert len(data["objects"]) == 4
     ok = [o for o in data["objects"] if o["grasps"]]
     assert len(ok) >= 3

@@ -123,7 +123,9 @@ def test_veil_points_take_points_at_the_origin_for_invalid_pixels():
     assert not veil.any() and links.shape == (0, 2)
 
 
-@pytest.mark.parametrize("veil_depths, bridged, steps", [([], 0, 30), ([1.0], 30, 60), ([0.9, 1.1], 60, 90), ([0.805, 1.195], 0, 30)])
+@pytest.mark.parametrize(
+    "veil_depths, bridged, steps", [([], 0, 30), ([1.0], 30, 60), ([0.9, 1.1], 60, 90), ([0.805, 1.195], 0, 30)]
+)
 def test_mixed_pixel_steps_count_the_depth_steps_with_a_pixel_in_between(veil_depths, bridged, steps):
     """The 40 cm step between two walls, in each of 30 rows: sharp, it is one step per row. One
     column of mixed pixels at 1.0 m bridges it once per row and makes two steps of 20 cm; two

@@ -321,7 +321,8 @@ def test_a_small_object_on_the_floor_beside_the_table_does_not_veto_its_support(
     ]
     objects = [_can(-0.1, 0.0, 0.035, 0.40, 0.52), _box(0.05, 0.12, -0.05, 0.05, 0.40, 0.55)]
     floor = [_box(-1.5, 1.5, -1.5, 1.5, -0.02, 0.0)]
-    for beside, support in ((_box(0.40, 0.44, -0.30, -0.26, 0.0, 0.04), True), (_box(0.40, 0.70, -0.45, -0.15, 0.0, 0.30), False)):
+    cube, crate = _box(0.40, 0.44, -0.30, -0.26, 0.0, 0.04), _box(0.40, 0.70, -0.45, -0.15, 0.0, 0.30)
+    for beside, support in ((cube, True), (crate, False)):
         points, _, _ = _view(floor + table + objects + [beside], rng, azimuth_deg=-90, elevation_deg=55, distance=1.4)
         result = detect(points, "paper-3f", seed=0)
         assert any("table on a visible floor" in w for w in result.warnings) == support
@@ -976,7 +977,10 @@ def test_a_frame_whose_sensor_makes_mixed_pixels_is_clustered_without_them():
     retried = detect(single, "robotiq-2f-85", seed=0)
     assert sorted(o.n_points for o in retried.objects) == sorted([sizes[1], sizes[2]])
     # Every point of the boxes is in one object, as on the old path; the objects share no point.
-    assert sum(np.count_nonzero(owner[o.indices] > 0) for o in result.objects) == sum(np.count_nonzero(owner[o.indices] > 0) for o in welded.objects)
+    def on_boxes(r):
+        return sum(np.count_nonzero(owner[o.indices] > 0) for o in r.objects)
+
+    assert on_boxes(result) == on_boxes(welded)
     together = np.concatenate([o.indices for o in result.objects])
     assert np.unique(together).size == together.size
     from geograspevo.io import Intrinsics, scene_from_depth

@@ -129,12 +129,15 @@ def test_uoc_frame_is_clustered_without_its_mixed_pixels_the_mug_apart_from_the_
     from geograspevo.params import VeilParams
 
     folder = shared_data / "rgbd" / "uoc_demo"
-    scene = load_scene(folder / "000002-depth.png", color=folder / "000002-color.png", intrinsics=folder / "intrinsics.json")
+    scene = load_scene(
+        folder / "000002-depth.png", color=folder / "000002-color.png", intrinsics=folder / "intrinsics.json"
+    )
     bridged, steps = mixed_pixel_steps(scene.points, scene.pixels, 640, 480)
     assert bridged >= 500 and bridged >= 0.3 * (bridged + steps), (bridged, steps)
 
     def owners(result):
-        where = {name: v * 640 + u for name, (u, v) in {"mug": (470, 130), "drill": (360, 120), "bowl_left": (300, 200), "bowl_right": (340, 190)}.items()}
+        chosen = {"mug": (470, 130), "drill": (360, 120), "bowl_left": (300, 200), "bowl_right": (340, 190)}
+        where = {name: v * 640 + u for name, (u, v) in chosen.items()}
         found = {}
         for k, o in enumerate(result.objects):
             seen = np.isin(list(where.values()), scene.pixels[o.indices])
@@ -149,7 +152,8 @@ def test_uoc_frame_is_clustered_without_its_mixed_pixels_the_mug_apart_from_the_
     assert result.to_dict()["input"]["mixed_pixels"] == {"bridged": bridged, "steps": steps, "clustered_without": True}
     assert old.to_dict()["input"]["mixed_pixels"]["clustered_without"] is False
     after = owners(result)
-    assert len(set(after[name] for name in ("mug", "drill", "bowl_left"))) == 3 and after["bowl_left"] == after["bowl_right"]
+    assert len({after[name] for name in ("mug", "drill", "bowl_left")}) == 3
+    assert after["bowl_left"] == after["bowl_right"]
     assert result.objects[after["mug"]].status == "ok" and result.objects[after["bowl_left"]].status == "ok"
 
 
