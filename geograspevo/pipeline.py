@@ -745,12 +745,14 @@ def _seen_through(plane: Plane, points: np.ndarray) -> np.ndarray:
 
 
 def _organised(scene: Scene) -> bool:
-    """Whether the points know their pixels on a grid of known size (a depth image, an organised cloud)."""
+    """Whether the points know their pixels on a grid of known size (a depth image, an organised
+    cloud): one pixel per point, each on the grid (a negative index would wrap round the image)."""
+    pixels, intrinsics = scene.pixels, scene.intrinsics
     return (
-        scene.pixels is not None
-        and scene.intrinsics is not None
-        and scene.pixels.shape[0] == scene.points.shape[0]
-        and (scene.pixels.size == 0 or int(scene.pixels.max()) < scene.intrinsics.width * scene.intrinsics.height)
+        pixels is not None
+        and intrinsics is not None
+        and pixels.shape[0] == scene.points.shape[0]
+        and (pixels.size == 0 or 0 <= int(pixels.min()) <= int(pixels.max()) < intrinsics.width * intrinsics.height)
     )
 
 

@@ -947,6 +947,23 @@ def test_mixed_pixels_no_longer_join_an_object_to_a_taller_one_behind_it():
     assert len(spans.objects) == 1 and spans.objects[0].status == "ok"
 
 
+def test_pixels_off_the_grid_make_a_scene_unorganised():
+    """A Scene built by hand whose pixel indices leave the image (negative, or past its last
+    pixel) is treated as an unorganised cloud: no mixed-pixel test (which would wrap a negative
+    index round the image), the same objects as without pixels."""
+    import dataclasses
+
+    scene, _ = _veiled_view([_box_mesh(-0.04, 0.04, -0.03, 0.03, 0, 0.06)])
+    plain = detect(dataclasses.replace(scene, pixels=None), "paper-3f", seed=0)
+    for bad in (-1, 640 * 480):
+        pixels = scene.pixels.copy()
+        pixels[0] = bad
+        result = detect(dataclasses.replace(scene, pixels=pixels), "paper-3f", seed=0)
+        assert "mixed_pixels" not in result.input
+        assert [o.n_points for o in result.objects] == [o.n_points for o in plain.objects]
+    assert "mixed_pixels" in detect(scene, "paper-3f", seed=0).input
+
+
 def test_a_frame_whose_sensor_makes_mixed_pixels_is_clustered_without_them():
     """The two boxes of the test above, and two more boxes apart: with the mixed pixels along
     every depth edge, 760 of the frame's steps are bridged (at least 500, and 10 %: a sensor
