@@ -983,7 +983,7 @@ def detect(
 
     veils = None
     everywhere = False  # whether the sensor makes mixed pixels: every cluster is formed without them
-    mixed_pixels = None  # the sensor test's counts, for the output
+    sensor = None  # the sensor test's (bridged, steps), for the output
     with timer("filter"):
         if np.mean(points[:, 2] <= 0) > _BEHIND_CAMERA_FRACTION:
             warnings.append("points lie behind the camera (z <= 0): not a camera-frame cloud, band-pass and cluster split skipped")
@@ -1001,7 +1001,7 @@ def detect(
                     and bridged >= params.veil.sensor_min_bridged
                     and bridged >= params.veil.sensor_share * (bridged + steps)
                 )
-                mixed_pixels = {"bridged": bridged, "steps": steps, "clustered_without": everywhere}
+                sensor = (bridged, steps)
                 if everywhere:
                     log.info("%d of %d depth steps bridged by mixed pixels: clustering without them",
                              bridged, bridged + steps)
@@ -1048,8 +1048,6 @@ def detect(
             )
             plane, cand_idx, clusters, n_small, strays = flipped, f_idx, f_clusters, f_small, f_strays
             veils, everywhere = None, False  # the origin is no camera: no line of sight to judge a veil by
-            if mixed_pixels is not None:
-                mixed_pixels["clustered_without"] = False
     up = plane.normal if plane is not None else None
     if n_small:
         log.info("%d clusters below %d points dropped as noise", n_small, params.cluster.min_points)
@@ -1061,24 +1059,23 @@ def detect(
     n_off_table = len(clusters) - len(on_table)
     step = max(1, cand_idx.size // _MAX_OBSTACLE_POINTS)
 
-    def build_obstacles(owned: list, dropped: np.ndarray | None = None) -> Obstacles:
-        """The fingertip obstacles: every ``step``-th point above the table (but the ``dropped``
-        ones, a mask over ``cand_idx``), owned by object k where ``owned[k]`` (positions in
+    def build_obstacles(owned: list, dropped: np.ndarray) -> Obstacles:
+        """The fingertip obstacles: every ``step``-th point above the table but the ``dropped``
+        ones (positions in ``cand_idx``: mixed pixels that went to no object, the middle of a
+        veil, nothing a fingertip meets), owned by object k where ``owned[k]`` (positions in
         ``cand_idx``) holds it."""
         owner = np.full(cand_idx.size, -1, dtype=np.int64)
         for k, at in enumerate(owned):
             owner[at] = k
         sub = np.arange(0, cand_idx.size, step)
-        if dropped is not None:
-            sub = sub[~dropped[sub]]
+        if dropped.size:
+            gone = np.zeros(cand_idx.size, dtype=bool)
+            gone[dropped] = True
+            sub = sub[~gone[sub]]
         return Obstacles.build(plane.coefficients if plane is not None else None, kept[cand_idx[sub]], owner[sub])
 
     with timer("cluster"):
-        unowned = None  # the mixed pixels that went to no cluster are nothing a fingertip meets
-        if strays.size:
-            unowned = np.zeros(cand_idx.size, dtype=bool)
-            unowned[strays] = True
-        obstacles = build_obstacles([c.indices for c in on_table], unowned)
+        obstacles = build_obstacles([c.indices for c in on_table], strays)
 
     def object_result(cluster: Cluster, idx: np.ndarray, object_id: int, obstacles: Obstacles) -> ObjectResult:
         cloud = points[idx]
@@ -1124,9 +1121,8 @@ def detect(
             with timer("cluster"):
                 position = np.full(points.shape[0], -1, dtype=np.int64)
                 position[filtered[cand_idx]] = np.arange(cand_idx.size)
-                dropped = np.zeros(cand_idx.size, dtype=bool)
-                dropped[position[strays]] = True  # the middle of a veil is nothing a fingertip meets
-                obstacles = build_obstacles([on_table[k].indices if piece is None else position[piece.indices] for k, piece in entries], dropped)
+                owned = [on_table[k].indices if piece is None else position[piece.indices] for k, piece in entries]
+                obstacles = build_obstacles(owned, position[strays])
             objects = [
                 dataclasses.replace(objects[k], id=new_id) if piece is None else object_result(piece, piece.indices, new_id, obstacles)
                 for new_id, (k, piece) in enumerate(entries)
@@ -1138,9 +1134,11 @@ def detect(
     timer.ms["total"] = (time.perf_counter() - total_start) * 1000.0
     for stage in ("features", "candidates", "ranking", "quality"):
         timer.ms.setdefault(stage, 0.0)
+    source = {"path": scene.path, "kind": scene.kind, "n_points": scene.n_points, "n_raw": scene.n_raw}
+    if sensor is not None:
+        source["mixed_pixels"] = {"bridged": sensor[0], "steps": sensor[1], "clustered_without": everywhere}
     return DetectResult(
-        input={"path": scene.path, "kind": scene.kind, "n_points": scene.n_points, "n_raw": scene.n_raw}
-        | ({"mixed_pixels": mixed_pixels} if mixed_pixels is not None else {}),
+        input=source,
         gripper={
             "name": gripper.name,
             "n_fingers": gripper.n_fingers,
