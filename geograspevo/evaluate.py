@@ -580,7 +580,8 @@ def evaluate_segmentation(folder: str | Path, gripper: str | GripperSpec = "pape
 
     Per cloud: plane precision (table-labelled share of the plane inliers) and recall (share of
     the table-labelled points inside the band-pass box that are inliers); object recall at IoU
-    >= 0.5 and >= 0.8 (best cluster per object, points counted inside the box); over-segmented
+    >= 0.5 and >= 0.8 (best cluster per object, points counted inside the box) and the mean and
+    lowest of those IoUs (how far the objects are from the thresholds); over-segmented
     objects (two or more clusters each hold >= 10 % of it) and under-segmented clusters (two or
     more objects each make >= 10 % of it).
     """
@@ -637,6 +638,8 @@ def evaluate_segmentation(folder: str | Path, gripper: str | GripperSpec = "pape
                 "plane_recall": float(inl[table & inside].mean()) if (table & inside).any() else float("nan"),
                 "recall_iou50": float(np.mean(ious >= 0.5)) if ious.size else float("nan"),
                 "recall_iou80": float(np.mean(ious >= 0.8)) if ious.size else float("nan"),
+                "iou_mean": float(ious.mean()) if ious.size else float("nan"),
+                "iou_min": float(ious.min()) if ious.size else float("nan"),
                 "over_segmented": over,
                 "under_segmented": under,
             }

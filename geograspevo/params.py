@@ -181,6 +181,11 @@ class ClusterParams:
     container_rim_band: float = 0.01  # or the wall's rim (its centres this far below its top, m) fits such a circle and the piece reaches the wall's upper half
     container_small_share: float = 0.1  # a piece of fewer points than this share of another's, in its footprint hull and not above it, too
     sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
+    # An object's foot (its points below plane.min_height, which the plane's band takes) joins
+    # it where it lies above this quantile of the plane inliers' distances (the table's noise)
+    # and within ``tolerance`` of it; for the segmentation only (``ObjectResult.indices``), not
+    # the grasp search. None: no feet.
+    foot_quantile: float | None = 0.99
 
     def __post_init__(self) -> None:
         _check_kinds(self, "cluster.")
@@ -190,6 +195,8 @@ class ClusterParams:
         for name in ("boundary_vote", "container_overlap", "container_small_share", "region_curvature_max", "container_roundness"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"cluster.{name}: expected a number in [0, 1], got {getattr(self, name)!r}")
+        if self.foot_quantile is not None and not 0.0 <= self.foot_quantile <= 1.0:
+            raise ConfigError(f"cluster.foot_quantile: expected a number in [0, 1] or None, got {self.foot_quantile!r}")
         for name in ("min_points", "max_points", "region_min_voxels"):
             if not (isinstance(getattr(self, name), numbers.Integral) and getattr(self, name) >= 1):
                 raise ConfigError(f"cluster.{name}: expected a whole number of at least 1, got {getattr(self, name)!r}")

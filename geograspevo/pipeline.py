@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .candidates import side_candidates
-from .cluster import Cluster, euclidean_clusters
+from .cluster import Cluster, euclidean_clusters, foot_owners
 from .collision import (
     CLOSING_STROKE_M, TABLE_CLEARANCE_M, Obstacles, columns_clear, hidden_by_others, objects_clear, outside_view, own_clear, own_columns, own_points,
     strokes_clear_of_others, table_clear, tip_centres,
@@ -22,6 +22,7 @@ from .collision import (
 from .errors import ConfigError, GeometryError
 from .features import SAME_CLOSING_COS, camera_outside, cut_box_faces, hand_position, iter_grasp_frames, normal_radius, object_features, observed_frame, section_diameter, shifted_frame, straddle_frame, with_outline
 from .filtering import band_pass, mixed_pixel_steps, veil_points
+from .geometry import take_rows
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
 from .params import TERM_NAMES, DetectParams, RankingWeights
@@ -801,6 +802,45 @@ def _above(
     return cand_idx, clusters, n_small, strays
 
 
+def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: Plane, params: DetectParams) -> list:
+    """The objects with their feet in their ``indices`` (:func:`cluster.foot_owners`): the
+    points of the band-pass box within ``plane.min_height`` of the table, above the table's
+    noise (the ``cluster.foot_quantile`` of its inliers' distances), and within the clustering
+    tolerance of an object. The plane's band takes the bottom centimetre of every object's
+    sides; an object's segmentation holds them, its grasp search (done) does not."""
+    inliers = np.flatnonzero(plane.inliers)
+    if inliers.size == 0:
+        return objects
+    kept = take_rows(points, filtered)
+    height = signed_distance(kept, plane.coefficients)
+    # the noise on at most _FOOT_NOISE_SAMPLE inliers, evenly spaced (their quantile to 0.1 mm)
+    sample = inliers[:: max(1, inliers.size // _FOOT_NOISE_SAMPLE)]
+    floor = float(np.quantile(np.abs(height[sample]), params.cluster.foot_quantile))
+    min_height, tolerance = params.plane.min_height, params.cluster.tolerance
+    band = np.flatnonzero((height > floor) & (height <= min_height + tolerance))  # the feet and the objects' points beside them
+    owner_of = np.full(points.shape[0], -1, dtype=np.int64)
+    for k, obj in enumerate(objects):
+        owner_of[obj.indices] = k
+    at = filtered[band]
+    owner = owner_of[at]
+    feet = foot_owners(take_rows(kept, band), height[band], owner, floor, min_height, tolerance)
+    added = np.flatnonzero((feet >= 0) & (owner < 0))
+    if added.size == 0:
+        return objects
+    log.debug("%d foot points below %.1f mm joined their objects (the table's noise: %.1f mm)",
+              added.size, 1000.0 * min_height, 1000.0 * floor)
+    order = np.argsort(feet[added], kind="stable")
+    starts = np.searchsorted(feet[added][order], np.arange(len(objects) + 1))
+    by_object = [at[added[order[starts[k]:starts[k + 1]]]] for k in range(len(objects))]
+    return [
+        dataclasses.replace(obj, indices=np.sort(np.concatenate([obj.indices, foot])), foot=np.sort(foot)) if foot.size else obj
+        for obj, foot in zip(objects, by_object)
+    ]
+
+
+_FOOT_NOISE_SAMPLE = 20_000
+
+
 def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, gripper: GripperSpec) -> bool:
     """Whether an object without a grasp may be two welded together: it is larger than the
     hand opens (whatever stopped its grasp search), or a cluster too large to be an object but
@@ -1127,6 +1167,9 @@ def detect(
                 dataclasses.replace(objects[k], id=new_id) if piece is None else object_result(piece, piece.indices, new_id, obstacles)
                 for new_id, (k, piece) in enumerate(entries)
             ]
+    if plane is not None and objects and params.cluster.foot_quantile is not None:
+        with timer("cluster"):
+            objects = _with_feet(objects, points, filtered, plane, params)
     if n_off_table:
         log.info("%d clusters off the table's footprint ignored", n_off_table)
     if not objects:

@@ -88,7 +88,9 @@ class ObjectDebug:
 
 @dataclass(frozen=True, eq=False)
 class ObjectResult:
-    """One object cluster and its grasps (best first); ``indices`` index the scene's points."""
+    """One object cluster and its grasps (best first). ``indices`` index the scene's points: the
+    cluster's ``n_points`` and, sorted in among them, the ``n_foot`` points of its ``foot``, which
+    the plane's band took and the grasp search does not use (:func:`cluster.foot_owners`)."""
 
     id: int
     n_points: int
@@ -100,12 +102,25 @@ class ObjectResult:
     grasps: tuple[Grasp, ...]
     rejected: dict[str, int] = field(default_factory=dict)  # candidate tuples removed per check
     indices: np.ndarray = field(repr=False, default=None)
+    foot: np.ndarray = field(repr=False, default=None)  # the scene indices of its foot, among ``indices`` (not searched)
     debug: ObjectDebug = field(repr=False, default_factory=ObjectDebug)
+
+    @property
+    def n_foot(self) -> int:
+        return 0 if self.foot is None else int(self.foot.size)
+
+    @property
+    def cluster_indices(self) -> np.ndarray | None:
+        """The scene indices of the cluster the grasp search used: ``indices`` without the foot."""
+        if self.indices is None or self.foot is None or self.foot.size == 0:
+            return self.indices
+        return np.setdiff1d(self.indices, self.foot, assume_unique=True)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "id": self.id,
             "n_points": self.n_points,
+            "n_foot": self.n_foot,
             "centroid": _vec(self.centroid),
             "major_axis": None if self.major_axis is None else _vec(self.major_axis),
             "extent_m": _r(self.extent_m),

@@ -1387,7 +1387,7 @@ def render_stages(result: DetectResult, out_dir: str | Path) -> list[Path]:
 def _object_stages(picture: _ScenePicture, result: DetectResult, obj, out_dir: Path) -> list[Path]:
     scene = result.scene
     feats = obj.debug.features if obj.debug is not None else None
-    indices = obj.indices if obj.indices is not None else np.zeros(0, dtype=np.int64)
+    indices = obj.cluster_indices if obj.indices is not None else np.zeros(0, dtype=np.int64)  # the searched points
     all_colors = _point_colors(scene)
     colors = all_colors[indices] if all_colors is not None and indices.size else None
     cloud = feats.cloud if feats is not None else scene.points[indices]

@@ -125,6 +125,10 @@ def test_evaluate_command_small(runner, tmp_path, shared_data):
     report = (out / "report.md").read_text()
     assert "FC executed" in report and "Segmentation" in report
     assert (out / "grasps.csv").exists() and (out / "segmentation.csv").exists()
+    import csv
+
+    (row,) = list(csv.DictReader((out / "segmentation.csv").open()))
+    assert 0.95 <= float(row["iou_min"]) <= float(row["iou_mean"]) <= 1.0  # learn0's two objects, feet included
 
 
 def test_evaluate_needs_an_input(runner, tmp_path):

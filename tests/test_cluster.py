@@ -290,3 +290,35 @@ def test_veils_rejoin_an_inside_that_only_they_joined_to_its_wall():
 def test_veils_do_not_join_what_is_no_inside(floor_height, floor_shift):
     clusters, n_wall = _tray_clusters(floor_height, floor_shift)
     assert all(not ((c.indices >= n_wall).any() and (c.indices < n_wall).any()) for c in clusters)
+
+
+# --------------------------------------------------------------------------- an object's foot
+
+
+def test_foot_owners_takes_an_object_s_low_sides_and_leaves_the_table(rng):
+    from geograspevo.cluster import foot_owners
+
+    # A table at z = 0 with 2 mm of noise, and a 6 cm cube's two seen sides down to the table.
+    table = np.c_[rng.uniform(-0.2, 0.2, size=(20000, 2)), rng.normal(scale=0.002, size=20000)]
+    side_z = np.arange(0.0, 0.06, 0.002)
+    side_s = np.arange(-0.03, 0.03, 0.002)
+    s, z = np.meshgrid(side_s, side_z)
+    front = np.c_[s.ravel(), np.full(s.size, -0.03), z.ravel()]
+    left = np.c_[np.full(s.size, -0.03), s.ravel(), z.ravel()]
+    cube = np.r_[front, left]
+    stray = np.array([[0.15, 0.15, 0.008]])  # a point above the noise far from any object
+    points = np.r_[table, cube, stray]
+    height = points[:, 2]
+    min_height = 0.01
+    owner = np.full(points.shape[0], -1)
+    cube_at = np.arange(table.shape[0], table.shape[0] + cube.shape[0])
+    owner[cube_at[cube[:, 2] > min_height]] = 0  # what the clustering got
+    floor = float(np.quantile(np.abs(table[:, 2]), 0.99))
+    out = foot_owners(points, height, owner, floor, min_height, 0.015)
+    foot = cube_at[(cube[:, 2] > floor) & (cube[:, 2] <= min_height)]
+    assert foot.size > 0 and np.all(out[foot] == 0)  # the cube's sides from the noise up are its own
+    assert np.all(out[cube_at[cube[:, 2] <= floor]] == -1)  # below the table's noise: not told from it
+    table_taken = np.count_nonzero(out[: table.shape[0]] >= 0)
+    assert table_taken <= 0.01 * table.shape[0] and table_taken < foot.size
+    assert out[-1] == -1  # nearer no object
+    assert np.array_equal(out[owner >= 0], owner[owner >= 0])  # the clusters keep their points

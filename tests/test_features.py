@@ -877,7 +877,7 @@ def test_a_lying_cross_seen_steeply_takes_an_arm_as_its_axis():
     scene, (_, table2cam) = cross_view(60.0, 30.0, 0.6)
     up = table2cam @ [0.0, 0.0, 1.0]
     (cross,) = detect(scene, "paper-4f", seed=0).objects
-    feats = object_features(scene.points[cross.indices], up, tip_size_mm=25)
+    feats = object_features(scene.points[cross.cluster_indices], up, tip_size_mm=25)
     assert _face_axis(feats.normals, up) is None  # the voxels' own normals do not vote
     small = face_radius(feats.leaf, ObjectParams())
     assert small < normal_radius(feats.leaf, ObjectParams())
@@ -983,7 +983,7 @@ def test_straddle_frames_move_the_fingers_side_only_where_they_meet_the_object_n
     scene, (_, table2cam) = cross_view(60.0, 30.0, 0.6)
     up = table2cam @ [0.0, 0.0, 1.0]
     (cross,) = detect(scene, "paper-4f", seed=0).objects
-    feats = object_features(scene.points[cross.indices], up, tip_size_mm=25)
+    feats = object_features(scene.points[cross.cluster_indices], up, tip_size_mm=25)
     frame = grasp_frames(feats)[0]
     assert frame.width > 0.15
     straddles = straddle_frames(feats, frame, windows, 0.15, 0.025)
@@ -1002,7 +1002,7 @@ def test_straddle_frames_move_the_fingers_side_only_where_they_meet_the_object_n
     v, t = box(0.18, 0.05, 0.04)
     scene = rendered_view((v, t), 60.0, 30.0, 0.6)
     (lying,) = detect(scene, "paper-4f", seed=0).objects
-    feats = object_features(scene.points[lying.indices], table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0], tip_size_mm=25)
+    feats = object_features(scene.points[lying.cluster_indices], table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0], tip_size_mm=25)
     wide = [f for f in grasp_frames(feats) if f.width > 0.15]
     assert wide and all(straddle_frames(feats, f, windows, 0.15, 0.025) == [] for f in wide)
 

@@ -216,7 +216,7 @@ def test_ball_covariances_on_real_objects(shared_data):
     scene = load_scene(shared_data / "clouds" / "osd_learn0.pcd")
     result = detect(scene, "paper-3f", seed=0)
     for obj in result.objects[:4]:
-        cloud = scene.points[obj.indices]
+        cloud = scene.points[obj.cluster_indices]
         centres = cloud[voxel_representatives(cloud, 0.0125)[0]]
         _assert_covariances_close(
             ball_covariances(centres, cloud, 0.025), reference_local_covariances(centres, cloud, 0.025)

@@ -26,7 +26,7 @@ def _check_grasp_geometry(result, points, gripper):
             pos = np.array([c.position for c in g.contacts])
             # an observed point of its object (off a rim: within 5 mm of one), or one completed
             # on its unseen side
-            member = points[obj.indices]
+            member = points[obj.cluster_indices]
             assert_contacts_supported(g, member, up=np.array(result.plane["coefficients"][:3]))
             normals = np.array([c.normal for c in g.contacts])
             np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
@@ -142,7 +142,7 @@ def test_object_cut_by_the_image_border_gets_no_fingertip_outside_the_image():
         scene = scene_from_depth(cropped, intr)
         result = detect(scene, gripper, seed=0)
         for obj in result.objects:
-            if not outside_view(scene.points[obj.indices], intr).any():
+            if not outside_view(scene.points[obj.cluster_indices], intr).any():
                 continue  # wholly in view: its strokes may start outside the image
             for g in obj.grasps:
                 pos = np.array([[c.position for c in g.contacts]])
@@ -172,7 +172,7 @@ def test_object_wholly_in_view_near_the_image_border_keeps_its_grasps(gripper_na
     scene = scene_from_depth(np.ascontiguousarray(depth[:, cut:]), intr)
     obj = min(detect(scene, gripper, seed=0).objects, key=lambda o: o.centroid[0])
     np.testing.assert_allclose(obj.centroid, reference.centroid, atol=1e-4)
-    assert not outside_view(scene.points[obj.indices], intr).any()  # wholly in view
+    assert not outside_view(scene.points[obj.cluster_indices], intr).any()  # wholly in view
     best = np.array([c.position for c in obj.grasps[0].contacts])
     np.testing.assert_allclose(best, [c.position for c in reference.grasps[0].contacts], atol=1e-4)
     starts = _stroke_starts(best[None], 0.5 * gripper.tip_size_m)[0]
@@ -202,7 +202,7 @@ def test_object_cut_by_the_image_border_is_grasped_across_its_primary_frame_or_a
     result = detect(scene, load_gripper(gripper_name), seed=0)
     n_cut = 0
     for obj in result.objects:
-        if not outside_view(scene.points[obj.indices], intr).any():
+        if not outside_view(scene.points[obj.cluster_indices], intr).any():
             continue
         n_cut += 1
         if any(g.hypothesis != "primary" for g in obj.grasps):  # the grasps come from one frame
@@ -1054,7 +1054,7 @@ def test_a_standing_box_cut_by_the_image_border_is_grasped_across_its_faces():
     scene = scene_from_depth(np.ascontiguousarray(depth[:, cut:]), dataclasses.replace(intr, width=intr.width - cut, cx=intr.cx - cut))
     result = detect(scene, "paper-3f", seed=0)
     obj = max(result.objects, key=lambda o: o.n_points)
-    assert outside_view(scene.points[obj.indices], scene.intrinsics).any()  # the case: cut by the border
+    assert outside_view(scene.points[obj.cluster_indices], scene.intrinsics).any()  # the case: cut by the border
     assert obj.grasps, obj.reason
     contacts = np.array([x.position for x in obj.grasps[0].contacts])
     up = table2cam @ np.array([0.0, 0.0, 1.0])

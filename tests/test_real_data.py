@@ -178,3 +178,40 @@ def test_uoc_mixed_pixels_no_longer_weld_a_mug_to_the_pitcher_behind_it(shared_d
     pitcher = max(result.objects, key=top)  # the highest object, 0.27 m tall
     assert top(pitcher) > 0.25 and pitcher.status == "ok"
     assert pitcher.n_points < 0.8 * merged.n_points  # without the mugs
+
+
+def test_osd_objects_keep_their_feet(shared_data):
+    """The plane's 1 cm band takes the bottom of every object's sides: 2 to 13 % of an OSD
+    object's points. Its foot (above the table's noise, touching it) goes back to it, and the
+    IoU with the labelled object rises; what is added is the object's, not the table."""
+    from geograspevo.params import ClusterParams
+
+    def ious(result, labels):
+        cluster_of = np.full(labels.size, -1)
+        for obj in result.objects:
+            cluster_of[obj.indices] = obj.id
+        sizes = np.bincount(cluster_of[cluster_of >= 0], minlength=len(result.objects))
+        out = []
+        for obj_label in np.unique(labels[labels >= 10] // 10):
+            mask = (labels >= 10) & (labels // 10 == obj_label)
+            ids, counts = np.unique(cluster_of[mask], return_counts=True)
+            out.append(max((n / (sizes[i] + mask.sum() - n) for i, n in zip(ids, counts) if i >= 0), default=0.0))
+        return np.array(out)
+
+    before, after = [], []
+    for name in ["osd_learn0", "osd_learn33", "osd_test43", "osd_test60"]:
+        scene, result = _osd(shared_data, name)
+        plain = detect(scene, "paper-3f", seed=0, params=DetectParams(cluster=ClusterParams(foot_quantile=None)))
+        assert all(o.n_foot == 0 for o in plain.objects)
+        feet = np.concatenate([o.foot for o in result.objects if o.foot is not None])
+        assert feet.size > 300
+        assert np.mean(scene.labels[feet] >= 10) >= 0.97  # the objects' points, not the table's
+        for obj, bare in zip(result.objects, plain.objects):
+            assert np.array_equal(obj.cluster_indices, bare.indices)  # the search saw the same cluster
+            assert obj.to_dict()["grasps"] == bare.to_dict()["grasps"]
+        before.append(ious(plain, scene.labels))
+        after.append(ious(result, scene.labels))
+    before, after = np.concatenate(before), np.concatenate(after)
+    assert np.all(after >= before - 1e-9)
+    assert after.mean() >= before.mean() + 0.005
+    assert after.min() >= 0.88
