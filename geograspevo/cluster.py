@@ -505,16 +505,20 @@ def _clusters(points: np.ndarray, label: np.ndarray, params: ClusterParams) -> t
 
 
 def foot_owners(
-    points: np.ndarray, height: np.ndarray, owner: np.ndarray, floor: float, min_height: float, tolerance: float
+    flat: np.ndarray, height: np.ndarray, owner: np.ndarray, floor: float, min_height: float, tolerance: float, reach: float
 ) -> np.ndarray:
     """Each object's foot: the points too near the table to be clustered that are its own.
 
-    ``points`` (N, 3) and their ``height`` above the plane; ``owner`` (N,) the object each point
-    belongs to (-1 for none). A point of no object whose height lies in ``(floor, min_height]``
-    (above the table's noise, ``floor``, and below the clustering's lower limit) goes to the
-    object of its nearest object point lower than ``min_height + tolerance``, if that is within
-    ``tolerance``: the bottom centimetre of an object's sides, which the plane's band removes.
-    Returns the (N,) owners with the feet added (the table, and points nearer no object, -1).
+    ``flat`` (N, 2) are the points' coordinates on the table (:func:`plane.project_2d`) and
+    ``height`` (N,) their heights above it; ``owner`` (N,) the object each point belongs to (-1
+    for none). A point of no object whose height lies in ``(floor, min_height]`` (above the
+    table's noise, ``floor``, and below the clustering's lower limit) goes to the object of the
+    nearest, along the table, of the object points lower than ``min_height + tolerance``, if that
+    one lies within ``reach`` of it along the table: the bottom centimetre of an object's
+    sides, which the plane's band removes, lies under its lowest clustered points. A flat thing
+    beside it (a plate it stands on, a coaster) lies beside them, farther out than ``reach``
+    but for a ring that wide.
+    Returns the (N,) owners with the feet added (the table, and points under no object, -1).
     """
     owner = np.asarray(owner)
     out = owner.copy()
@@ -522,22 +526,8 @@ def foot_owners(
     low = np.flatnonzero((owner >= 0) & (height < min_height + tolerance))
     if free.size == 0 or low.size == 0:
         return out
-    # Only the free points inside some object's box of low points (grown by ``tolerance``) can
-    # be near one: the table's noise elsewhere skips the tree query.
-    low_points, free_points = take_rows(points, low), take_rows(points, free)
-    order = np.argsort(owner[low], kind="stable")
-    sorted_owner = owner[low][order]
-    cuts = np.flatnonzero(np.diff(sorted_owner)) + 1
-    inside = np.zeros(free.size, dtype=bool)
-    for group in np.split(order, cuts):  # one box per object (a few dozen at most)
-        box = take_rows(low_points, group)
-        lo, hi = box.min(axis=0) - tolerance, box.max(axis=0) + tolerance
-        inside |= np.all((free_points >= lo) & (free_points <= hi), axis=1)
-    free, free_points = free[inside], free_points[inside]
-    if free.size == 0:
-        return out
-    tree = cKDTree(low_points, balanced_tree=False, compact_nodes=False)
-    distance, nearest = tree.query(free_points, distance_upper_bound=tolerance)
+    tree = cKDTree(take_rows(flat, low), balanced_tree=False, compact_nodes=False)
+    distance, nearest = tree.query(take_rows(flat, free), distance_upper_bound=reach)
     near = np.isfinite(distance)
     out[free[near]] = owner[low[nearest[near]]]
     return out

@@ -183,13 +183,14 @@ class ClusterParams:
     sliver_height: float = 0.025  # such a small piece no higher than this above the table joins the piece it touches, m
     # An object's foot (its points below plane.min_height, which the plane's band takes) joins
     # it where it lies above this quantile of the plane inliers' distances (the table's noise)
-    # and within ``tolerance`` of it; for the segmentation only (``ObjectResult.indices``), not
-    # the grasp search. None: no feet.
+    # and under its lowest clustered points (within ``foot_reach`` of one along the table); for
+    # the segmentation only (``ObjectResult.indices``), not the grasp search. None: no feet.
     foot_quantile: float | None = 0.99
+    foot_reach: float = 0.005  # m
 
     def __post_init__(self) -> None:
         _check_kinds(self, "cluster.")
-        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "container_rim_band", "sliver_height", "max_extent"):
+        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "container_rim_band", "sliver_height", "max_extent", "foot_reach"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
         for name in ("boundary_vote", "container_overlap", "container_small_share", "region_curvature_max", "container_roundness"):

@@ -26,7 +26,7 @@ from .geometry import take_rows
 from .gripper import GripperSpec, load_gripper
 from .io import Scene, load_scene
 from .params import TERM_NAMES, DetectParams, RankingWeights
-from .plane import Plane, fit_plane, signed_distance
+from .plane import Plane, fit_plane, project_2d, signed_distance
 from .pose import hand_pose
 from .ranking import rank_side
 from .result import Contact, DetectResult, Grasp, ObjectDebug, ObjectResult
@@ -814,7 +814,7 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
     kept = take_rows(points, filtered)
     height = signed_distance(kept, plane.coefficients)
     # the noise on at most _FOOT_NOISE_SAMPLE inliers, evenly spaced (their quantile to 0.1 mm)
-    sample = inliers[:: max(1, inliers.size // _FOOT_NOISE_SAMPLE)]
+    sample = inliers[:: -(-inliers.size // _FOOT_NOISE_SAMPLE)]
     floor = float(np.quantile(np.abs(height[sample]), params.cluster.foot_quantile))
     min_height, tolerance = params.plane.min_height, params.cluster.tolerance
     band = np.flatnonzero((height > floor) & (height <= min_height + tolerance))  # the feet and the objects' points beside them
@@ -823,7 +823,8 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
         owner_of[obj.indices] = k
     at = filtered[band]
     owner = owner_of[at]
-    feet = foot_owners(take_rows(kept, band), height[band], owner, floor, min_height, tolerance)
+    flat = project_2d(take_rows(kept, band), plane.coefficients)
+    feet = foot_owners(flat, height[band], owner, floor, min_height, tolerance, params.cluster.foot_reach)
     added = np.flatnonzero((feet >= 0) & (owner < 0))
     if added.size == 0:
         return objects
@@ -839,6 +840,16 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
 
 
 _FOOT_NOISE_SAMPLE = 20_000
+
+
+def _table_points(filtered: np.ndarray, plane: Plane | None, objects) -> np.ndarray:
+    """The scene indices of the table: the plane's inliers but the objects' feet, which lie in
+    its band too (``plane.n_inliers`` in the output counts the fit's inliers, feet included)."""
+    if plane is None:
+        return np.zeros(0, dtype=np.int64)
+    inliers = filtered[plane.inliers]
+    feet = [o.foot for o in objects if o.foot is not None and o.foot.size]
+    return np.setdiff1d(inliers, np.concatenate(feet), assume_unique=True) if feet else inliers
 
 
 def _maybe_welded(result: ObjectResult, cluster: Cluster, cluster_params, gripper: GripperSpec) -> bool:
@@ -1207,6 +1218,6 @@ def detect(
         warnings=tuple(warnings),
         scene=scene,
         filtered=filtered,
-        plane_inliers=filtered[plane.inliers] if plane is not None else np.zeros(0, dtype=np.int64),
+        plane_inliers=_table_points(filtered, plane, objects),
         plane_model=plane,
     )

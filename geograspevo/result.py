@@ -145,7 +145,7 @@ class DetectResult:
     warnings: tuple[str, ...]
     scene: Any = field(repr=False, default=None)
     filtered: np.ndarray = field(repr=False, default=None)  # scene indices inside the band-pass
-    plane_inliers: np.ndarray = field(repr=False, default=None)  # scene indices of the plane
+    plane_inliers: np.ndarray = field(repr=False, default=None)  # scene indices of the table: the plane's inliers but the objects' feet
     plane_model: Any = field(repr=False, default=None)
 
     def to_dict(self, timing: bool = True) -> dict[str, Any]:

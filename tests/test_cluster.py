@@ -314,11 +314,15 @@ def test_foot_owners_takes_an_object_s_low_sides_and_leaves_the_table(rng):
     cube_at = np.arange(table.shape[0], table.shape[0] + cube.shape[0])
     owner[cube_at[cube[:, 2] > min_height]] = 0  # what the clustering got
     floor = float(np.quantile(np.abs(table[:, 2]), 0.99))
-    out = foot_owners(points, height, owner, floor, min_height, 0.015)
+    out = foot_owners(points[:, :2], height, owner, floor, min_height, 0.015, 0.005)
     foot = cube_at[(cube[:, 2] > floor) & (cube[:, 2] <= min_height)]
     assert foot.size > 0 and np.all(out[foot] == 0)  # the cube's sides from the noise up are its own
     assert np.all(out[cube_at[cube[:, 2] <= floor]] == -1)  # below the table's noise: not told from it
     table_taken = np.count_nonzero(out[: table.shape[0]] >= 0)
     assert table_taken <= 0.01 * table.shape[0] and table_taken < foot.size
-    assert out[-1] == -1  # nearer no object
+    assert out[-1] == -1  # under no object
     assert np.array_equal(out[owner >= 0], owner[owner >= 0])  # the clusters keep their points
+    coaster = np.array([[0.0, -0.045, 0.006], [-0.045, 0.0, 0.006]])  # 6 mm high, 1.5 cm out from the sides
+    with_coaster = np.r_[points, coaster]
+    out = foot_owners(with_coaster[:, :2], with_coaster[:, 2], np.r_[owner, -1, -1], floor, min_height, 0.015, 0.005)
+    assert np.all(out[-2:] == -1)  # beside the cube, not under it

@@ -1062,3 +1062,26 @@ def test_a_standing_box_cut_by_the_image_border_is_grasped_across_its_faces():
     line = (line - (line @ up) * up) / np.linalg.norm(line - (line @ up) * up)
     faces = [table2cam @ (turn @ e) for e in np.eye(3)[:2]]
     assert max(abs(float(line @ f)) for f in faces) > np.cos(np.radians(8.0)), [float(line @ f) for f in faces]
+
+
+def test_an_object_s_foot_is_under_its_sides_not_the_plate_it_stands_on():
+    """A rendered can (3.5 cm radius) standing on a 4 mm plate of 7 cm radius: the plate is below
+    the plane's 1 cm band, like the can's own bottom centimetre. The can's foot (docs/algorithm.md
+    section 1 item 7) takes what lies under its lowest clustered points, within ``foot_reach``
+    (5 mm) of them along the table, and leaves the plate's top beyond that ring. Before the
+    reach was measured along the table, a 1.5 cm reach in 3-D took 455 plate points."""
+    from benchmarks.shapes import cylinder
+    from conftest import rendered_view, table_camera
+
+    can = cylinder(0.035, 0.11)
+    plate = cylinder(0.07, 0.004)
+    both = (np.concatenate([plate[0], can[0] + [0.0, 0.0, 0.004]]), np.concatenate([plate[1], can[1] + plate[0].shape[0]]))
+    eye, table2cam = table_camera(45.0, 30.0, 0.7)
+    for mesh in (can, both):
+        scene = rendered_view(mesh, 45.0)
+        (obj,) = detect(scene, "paper-3f", seed=0).objects
+        assert obj.n_foot > 150
+        radius = np.linalg.norm((scene.points[obj.foot] @ table2cam + eye)[:, :2], axis=1)
+        assert radius.max() <= 0.035 + 0.005 + 0.002, radius.max()  # under the wall, not out on the plate
+        assert np.array_equal(obj.cluster_indices, np.setdiff1d(obj.indices, obj.foot))
+        assert obj.to_dict()["n_foot"] == obj.foot.size

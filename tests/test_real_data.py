@@ -182,8 +182,9 @@ def test_uoc_mixed_pixels_no_longer_weld_a_mug_to_the_pitcher_behind_it(shared_d
 
 def test_osd_objects_keep_their_feet(shared_data):
     """The plane's 1 cm band takes the bottom of every object's sides: 2 to 13 % of an OSD
-    object's points. Its foot (above the table's noise, touching it) goes back to it, and the
-    IoU with the labelled object rises; what is added is the object's, not the table."""
+    object's points. Its foot (above the table's noise, under its lowest clustered points) goes
+    back to it, and the IoU with the labelled object rises; what is added is the object's, not
+    the table's, and leaves the table's points."""
     from geograspevo.params import ClusterParams
 
     def ious(result, labels):
@@ -206,6 +207,8 @@ def test_osd_objects_keep_their_feet(shared_data):
         feet = np.concatenate([o.foot for o in result.objects if o.foot is not None])
         assert feet.size > 300
         assert np.mean(scene.labels[feet] >= 10) >= 0.97  # the objects' points, not the table's
+        assert np.intersect1d(feet, result.plane_inliers).size == 0  # and no longer the table's
+        assert result.plane_inliers.size + feet.size == plain.plane_inliers.size
         for obj, bare in zip(result.objects, plain.objects):
             assert np.array_equal(obj.cluster_indices, bare.indices)  # the search saw the same cluster
             assert obj.to_dict()["grasps"] == bare.to_dict()["grasps"]
