@@ -326,3 +326,14 @@ def test_foot_owners_takes_an_object_s_low_sides_and_leaves_the_table(rng):
     with_coaster = np.r_[points, coaster]
     out = foot_owners(with_coaster[:, :2], with_coaster[:, 2], np.r_[owner, -1, -1], floor, min_height, 0.015, 0.005)
     assert np.all(out[-2:] == -1)  # beside the cube, not under it
+
+
+def test_foot_parameters_are_checked():
+    import pytest
+
+    from geograspevo.errors import ConfigError
+
+    for bad in (dict(foot_reach=0.0), dict(foot_reach=-0.005), dict(foot_quantile=1.5), dict(foot_quantile="high")):
+        with pytest.raises(ConfigError, match="cluster.foot_"):
+            ClusterParams(**bad)
+    assert ClusterParams(foot_quantile=None).foot_quantile is None  # no feet
