@@ -505,7 +505,8 @@ def _clusters(points: np.ndarray, label: np.ndarray, params: ClusterParams) -> t
 
 
 def foot_owners(
-    flat: np.ndarray, height: np.ndarray, owner: np.ndarray, floor: float, min_height: float, tolerance: float, reach: float
+    flat: np.ndarray, height: np.ndarray, owner: np.ndarray,
+    floor: float, min_height: float, tolerance: float, reach: float,
 ) -> np.ndarray:
     """Each object's foot: the points too near the table to be clustered that are its own.
 

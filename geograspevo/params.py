@@ -190,7 +190,9 @@ class ClusterParams:
 
     def __post_init__(self) -> None:
         _check_kinds(self, "cluster.")
-        for name in ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max", "container_rim_band", "sliver_height", "max_extent", "foot_reach"):
+        positive = ("tolerance", "voxel", "normal_radius", "adjacency_voxels", "container_radius_max",
+                    "container_rim_band", "sliver_height", "max_extent", "foot_reach")
+        for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"cluster.{name}: expected a positive number, got {getattr(self, name)!r}")
         for name in ("boundary_vote", "container_overlap", "container_small_share", "region_curvature_max", "container_roundness"):

@@ -817,7 +817,8 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
     sample = inliers[:: -(-inliers.size // _FOOT_NOISE_SAMPLE)]
     floor = float(np.quantile(np.abs(height[sample]), params.cluster.foot_quantile))
     min_height, tolerance = params.plane.min_height, params.cluster.tolerance
-    band = np.flatnonzero((height > floor) & (height <= min_height + tolerance))  # the feet and the objects' points beside them
+    # the feet and the objects' points above them
+    band = np.flatnonzero((height > floor) & (height <= min_height + tolerance))
     owner_of = np.full(points.shape[0], -1, dtype=np.int64)
     for k, obj in enumerate(objects):
         owner_of[obj.indices] = k
@@ -834,7 +835,8 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
     starts = np.searchsorted(feet[added][order], np.arange(len(objects) + 1))
     by_object = [at[added[order[starts[k]:starts[k + 1]]]] for k in range(len(objects))]
     return [
-        dataclasses.replace(obj, indices=np.sort(np.concatenate([obj.indices, foot])), foot=np.sort(foot)) if foot.size else obj
+        dataclasses.replace(obj, indices=np.sort(np.concatenate([obj.indices, foot])), foot=np.sort(foot))
+        if foot.size else obj
         for obj, foot in zip(objects, by_object)
     ]
 

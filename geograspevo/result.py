@@ -102,7 +102,7 @@ class ObjectResult:
     grasps: tuple[Grasp, ...]
     rejected: dict[str, int] = field(default_factory=dict)  # candidate tuples removed per check
     indices: np.ndarray = field(repr=False, default=None)
-    foot: np.ndarray = field(repr=False, default=None)  # the scene indices of its foot, among ``indices`` (not searched)
+    foot: np.ndarray = field(repr=False, default=None)  # scene indices of its foot, among ``indices`` (not searched)
     debug: ObjectDebug = field(repr=False, default_factory=ObjectDebug)
 
     @property
@@ -145,7 +145,7 @@ class DetectResult:
     warnings: tuple[str, ...]
     scene: Any = field(repr=False, default=None)
     filtered: np.ndarray = field(repr=False, default=None)  # scene indices inside the band-pass
-    plane_inliers: np.ndarray = field(repr=False, default=None)  # scene indices of the table: the plane's inliers but the objects' feet
+    plane_inliers: np.ndarray = field(repr=False, default=None)  # the table: the plane's inliers but the objects' feet
     plane_model: Any = field(repr=False, default=None)
 
     def to_dict(self, timing: bool = True) -> dict[str, Any]:

@@ -1002,7 +1002,8 @@ def test_straddle_frames_move_the_fingers_side_only_where_they_meet_the_object_n
     v, t = box(0.18, 0.05, 0.04)
     scene = rendered_view((v, t), 60.0, 30.0, 0.6)
     (lying,) = detect(scene, "paper-4f", seed=0).objects
-    feats = object_features(scene.points[lying.cluster_indices], table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0], tip_size_mm=25)
+    up = table_camera(60.0, 30.0, 0.6)[1] @ [0.0, 0.0, 1.0]
+    feats = object_features(scene.points[lying.cluster_indices], up, tip_size_mm=25)
     wide = [f for f in grasp_frames(feats) if f.width > 0.15]
     assert wide and all(straddle_frames(feats, f, windows, 0.15, 0.025) == [] for f in wide)
 

@@ -1075,7 +1075,8 @@ def test_an_object_s_foot_is_under_its_sides_not_the_plate_it_stands_on():
 
     can = cylinder(0.035, 0.11)
     plate = cylinder(0.07, 0.004)
-    both = (np.concatenate([plate[0], can[0] + [0.0, 0.0, 0.004]]), np.concatenate([plate[1], can[1] + plate[0].shape[0]]))
+    both = (np.concatenate([plate[0], can[0] + [0.0, 0.0, 0.004]]),
+            np.concatenate([plate[1], can[1] + plate[0].shape[0]]))
     eye, table2cam = table_camera(45.0, 30.0, 0.7)
     for mesh in (can, both):
         scene = rendered_view(mesh, 45.0)
