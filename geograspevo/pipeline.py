@@ -802,16 +802,22 @@ def _above(
     return cand_idx, clusters, n_small, strays
 
 
-def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: Plane, params: DetectParams) -> list:
+_FOOT_NOISE_SAMPLE = 20_000  # the table's noise is measured on at most this many inliers
+
+
+def _with_feet(
+    objects: list, kept: np.ndarray, filtered: np.ndarray, n_scene: int, plane: Plane, params: DetectParams
+) -> list:
     """The objects with their feet in their ``indices`` (:func:`cluster.foot_owners`): the
-    points of the band-pass box within ``plane.min_height`` of the table, above the table's
-    noise (the ``cluster.foot_quantile`` of its inliers' distances), and within the clustering
-    tolerance of an object. The plane's band takes the bottom centimetre of every object's
-    sides; an object's segmentation holds them, its grasp search (done) does not."""
+    points of the band-pass box (``kept``, scene indices ``filtered`` of a scene of ``n_scene``
+    points) within ``plane.min_height`` of the table, above the table's noise (the
+    ``cluster.foot_quantile`` of its inliers' distances), and under an object's lowest
+    clustered points (within ``cluster.foot_reach`` of one along the table). The plane's band
+    takes the bottom centimetre of every object's sides; an object's segmentation holds them,
+    its grasp search (done) does not."""
     inliers = np.flatnonzero(plane.inliers)
     if inliers.size == 0:
         return objects
-    kept = take_rows(points, filtered)
     height = signed_distance(kept, plane.coefficients)
     # the noise on at most _FOOT_NOISE_SAMPLE inliers, evenly spaced (their quantile to 0.1 mm)
     sample = inliers[:: -(-inliers.size // _FOOT_NOISE_SAMPLE)]
@@ -819,7 +825,7 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
     min_height, tolerance = params.plane.min_height, params.cluster.tolerance
     # the feet and the objects' points above them
     band = np.flatnonzero((height > floor) & (height <= min_height + tolerance))
-    owner_of = np.full(points.shape[0], -1, dtype=np.int64)
+    owner_of = np.full(n_scene, -1, dtype=np.int64)
     for k, obj in enumerate(objects):
         owner_of[obj.indices] = k
     at = filtered[band]
@@ -839,9 +845,6 @@ def _with_feet(objects: list, points: np.ndarray, filtered: np.ndarray, plane: P
         if foot.size else obj
         for obj, foot in zip(objects, by_object)
     ]
-
-
-_FOOT_NOISE_SAMPLE = 20_000
 
 
 def _table_points(filtered: np.ndarray, plane: Plane | None, objects) -> np.ndarray:
@@ -1182,7 +1185,7 @@ def detect(
             ]
     if plane is not None and objects and params.cluster.foot_quantile is not None:
         with timer("cluster"):
-            objects = _with_feet(objects, points, filtered, plane, params)
+            objects = _with_feet(objects, kept, filtered, points.shape[0], plane, params)
     if n_off_table:
         log.info("%d clusters off the table's footprint ignored", n_off_table)
     if not objects:
